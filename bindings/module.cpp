@@ -1,0 +1,11 @@
+// The `sim._native` extension: the portable firmware compiled for the host.
+#include <pybind11/pybind11.h>
+
+namespace py = pybind11;
+
+void bind_core(py::module_& m);
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "legswing portable firmware core, compiled natively (-ffp-contract=off)";
+  bind_core(m);
+}

@@ -1,0 +1,112 @@
+#include "legswing/adaptive.hpp"
+
+#include "legswing/numeric.hpp"
+
+namespace legswing {
+
+namespace {
+
+struct Bounds {
+  double a_lo, a_hi, b_lo, b_hi, c_lo, c_hi;
+};
+
+bool shared_halves(const Params& p) { return p.variant == kVariant2Mo2Me2Ad; }
+
+// Which stored parameter set model m reads and writes. 2Ad keeps one set
+// (index 1) and reads it for model 3 with b's sign flipped.
+int storage_of(const Params& p, int m) { return (shared_halves(p) && m == 2) ? 1 : m; }
+double b_sign_of(const Params& p, int m) { return (shared_halves(p) && m == 2) ? -1.0 : 1.0; }
+
+Bounds bounds_of(const Params& p, int m) {
+  if (m == 0) return {p.a1_lo, p.a1_hi, p.b1_lo, p.b1_hi, p.c1_lo, p.c1_hi};
+  if (m == 1 || shared_halves(p)) {
+    const Bounds b2 = {p.a2_lo, p.a2_hi, p.b2_lo, p.b2_hi, p.c2_lo, p.c2_hi};
+    if (m == 1) return b2;
+    // 2Ad, model 3: b3 = -b2, so b3 lies in [-b2_hi, -b2_lo].
+    return {b2.a_lo, b2.a_hi, -b2.b_hi, -b2.b_lo, b2.c_lo, b2.c_hi};
+  }
+  return {p.a3_lo, p.a3_hi, p.b3_lo, p.b3_hi, p.c3_lo, p.c3_hi};
+}
+
+// U0 of each model: the nominal torque of the second half swing points the
+// other way (it must push a clockwise swing).
+double u0_of(const Params& p, int m) { return m == 2 ? -p.u0 : p.u0; }
+
+// Model whose interval this event opens; -1 if the variant ignores it.
+int model_opened(const Params& p, int8_t direction) {
+  if (p.variant == kVariant1Mo1Me1Ad) return direction > 0 ? 0 : -1;
+  return direction > 0 ? 1 : 2;
+}
+
+// Keep the mirrored copy of 2Ad's shared set in step, for telemetry.
+void mirror_shared(const Params& p, AdaptState* s) {
+  if (!shared_halves(p)) return;
+  s->a[2] = s->a[1];
+  s->b[2] = -s->b[1];
+  s->c[2] = s->c[1];
+}
+
+}  // namespace
+
+void adapt_reset(AdaptState* s, const Params& p) {
+  s->a[0] = p.a1; s->b[0] = p.b1; s->c[0] = p.c1;
+  s->a[1] = p.a2; s->b[1] = p.b2; s->c[1] = p.c2;
+  s->a[2] = p.a3; s->b[2] = p.b3; s->c[2] = p.c3;
+  mirror_shared(p, s);
+  s->pending = {false, 0, 0.0, 0.0};
+}
+
+EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z) {
+  EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0};
+  const bool affine = p.formulation == kFormulationAffine;
+  const int opened = model_opened(p, direction);
+  const double dz = z - p.z0;
+  r.dz = dz;
+  if (opened < 0) return r;
+
+  // The interval that ends here belongs to the model opened by the previous
+  // event; in 1Mo that is model 1 again, in 2Mo the other half's model.
+  const int closed = p.variant == kVariant1Mo1Me1Ad ? 0 : (opened == 1 ? 2 : 1);
+  if (p.adaptive && s->pending.valid && s->pending.model == closed) {
+    const int k = storage_of(p, closed);
+    const double sign = b_sign_of(p, closed);
+    const Bounds bd = bounds_of(p, closed);
+    const double a = s->a[k];
+    const double b = sign * s->b[k];
+    const double c = affine ? s->c[k] : 0.0;
+    const double dz_k = s->pending.dz;
+    const double du_k = s->pending.du;
+    // eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c, affine]
+    double e = dz - a * dz_k - b * du_k;
+    if (affine) e = e - c;
+    // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, 1]
+    double n2 = p.eps + dz_k * dz_k + du_k * du_k;
+    if (affine) n2 = n2 + 1.0;
+    const double g = e / n2;
+    // eqs. 8-11: h = w + lambda e/n^2 X, then projection onto the bounds.
+    s->a[k] = clamp(a + p.lambda_a * g * dz_k, bd.a_lo, bd.a_hi);
+    s->b[k] = sign * clamp(b + p.lambda_b * g * du_k, bd.b_lo, bd.b_hi);
+    if (affine) s->c[k] = clamp(c + p.lambda_c * g, bd.c_lo, bd.c_hi);
+    mirror_shared(p, s);
+    r.adapted = static_cast<uint8_t>(closed + 1);
+    r.pred_error = e;
+  }
+
+  // Deadbeat (Sec. 3.2): choose dU so that the model predicts dz(k+1) = 0.
+  //   delta:  dU = -(a/b) dz          affine:  dU = -(a dz + c)/b
+  const int k = storage_of(p, opened);
+  const double sign = b_sign_of(p, opened);
+  const double a = s->a[k];
+  const double b = sign * s->b[k];
+  double du = -(a / b) * dz;
+  if (affine) du = -(a * dz + s->c[k]) / b;
+  const double u0 = u0_of(p, opened);
+  r.u_cmd = u0 + du;
+  r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit);
+  r.acted = true;
+  // The regressor uses the torque actually applied, not the one asked for.
+  s->pending = {true, static_cast<uint8_t>(opened), dz, r.u_applied - u0};
+  return r;
+}
+
+}  // namespace legswing

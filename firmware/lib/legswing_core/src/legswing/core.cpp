@@ -1,0 +1,169 @@
+#include "legswing/core.hpp"
+
+#include "legswing/numeric.hpp"
+
+namespace legswing {
+
+namespace {
+
+// Elapsed time between two wrapping microsecond stamps, in seconds.
+double elapsed_s(uint32_t now_us, uint32_t then_us) {
+  return static_cast<double>(static_cast<uint32_t>(now_us - then_us)) * 1e-6;
+}
+
+uint32_t sample_errors(const Params& p, const Input& in) {
+  if (!is_finite(in.theta) || !is_finite(in.omega)) return kErrSensorNonFinite;
+  if (abs_value(in.theta) > p.theta_max || abs_value(in.omega) > p.omega_max) {
+    return kErrSensorRange;
+  }
+  return 0;
+}
+
+// Cutting a pulse short spoils the interval's regressor (dU was not applied
+// for the full t_s), so the next event must not adapt on it.
+void cut_pulse(State* s) {
+  if (s->pulse.active) adapt_invalidate(&s->adapt);
+  s->pulse.active = false;
+}
+
+void begin_pulse(State* s, uint32_t t_us, const EventResult& r) {
+  s->pulse = {true, t_us, r.u_cmd, r.u_applied};
+}
+
+}  // namespace
+
+void core_reset(State* s, const Params& p) {
+  s->mode = kModeIdle;
+  s->errors = 0;
+  s->start_pending = false;
+  s->have_tick = false;
+  s->t_prev_us = 0;
+  s->last_fresh_us = 0;
+  filter_reset(&s->theta_f);
+  filter_reset(&s->omega_f);
+  detector_reset(&s->detector);
+  adapt_reset(&s->adapt, p);
+  s->pulse = {false, 0, 0.0, 0.0};
+}
+
+double performance(const Params& p, int8_t direction, double omega) {
+  if (p.perf == kPerfOmega) return static_cast<double>(direction) * omega;
+  const double k = 0.5 * p.m_hat * p.l_hat * p.l_hat;
+  return k * omega * omega;
+}
+
+void core_step(const Params& p, State* s, const Input& in, Output* out) {
+  // 1. Timestamp, hardware flags, sample.
+  if (!s->have_tick) {
+    s->have_tick = true;
+    s->last_fresh_us = in.t_us;
+  } else if (static_cast<int32_t>(in.t_us - s->t_prev_us) <= 0) {
+    s->errors |= kErrTimeNonMonotonic;
+  }
+  s->t_prev_us = in.t_us;
+  s->errors |= in.hw_faults & kHwFaultMask;
+  const uint32_t bad_sample = sample_errors(p, in);
+  s->errors |= bad_sample;
+
+  // 2. Filter and detect, on fresh valid samples only.
+  Crossing crossing = {0, 0.0, 0.0};
+  if (in.fresh && bad_sample == 0) {
+    s->last_fresh_us = in.t_us;
+    const double th = filter_update(&s->theta_f, in.theta, p.alpha_theta);
+    const double om = filter_update(&s->omega_f, in.omega, p.alpha_omega);
+    crossing = detector_update(&s->detector, p.theta_arm, in.t_us, th, om);
+  }
+
+  // 3. Stale sensor; any latched error stops the trial with zero torque.
+  if (elapsed_s(in.t_us, s->last_fresh_us) > p.stale_timeout) s->errors |= kErrSensorStale;
+  if (s->errors != 0) {
+    if (s->mode == kModeRunning) cut_pulse(s);
+    s->mode = kModeFault;
+    s->start_pending = false;
+  }
+
+  out->event = crossing.direction;
+  out->event_lag = crossing.lag_s;
+  out->z = crossing.direction != 0 ? performance(p, crossing.direction, crossing.omega) : 0.0;
+  out->acted = 0;
+  out->adapted = 0;
+  out->pred_error = 0.0;
+
+  // 4. Controller. A trial that starts at the bottom (the bench starts at
+  // rest at theta = 0, where no crossing happens by itself) treats the
+  // start as a rising crossing with the current speed: the law then sees
+  // dz = z - z0 and kicks the pendulum with its own deadbeat pulse.
+  if (s->mode == kModeRunning) {
+    EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0};
+    if (crossing.direction != 0) {
+      s->start_pending = false;
+      r = on_event(p, &s->adapt, crossing.direction, out->z);
+    } else if (s->start_pending && s->theta_f.primed) {
+      s->start_pending = false;
+      if (abs_value(s->theta_f.value) <= p.theta_arm) {
+        out->z = performance(p, 1, s->omega_f.value);
+        r = on_event(p, &s->adapt, 1, out->z);
+      }
+    }
+    if (r.acted) {
+      begin_pulse(s, in.t_us, r);
+      out->acted = 1;
+    }
+    out->adapted = r.adapted;
+    out->pred_error = r.pred_error;
+  }
+
+  // 5. Pulse: constant torque for t_s from the tick that set it.
+  if (s->pulse.active && !(elapsed_s(in.t_us, s->pulse.start_us) < p.t_s)) {
+    s->pulse.active = false;
+  }
+  const bool on = s->mode == kModeRunning && s->pulse.active;
+  out->u_cmd = on ? s->pulse.u_cmd : 0.0;
+  out->u_applied = on ? s->pulse.u_applied : 0.0;
+
+  out->theta_f = s->theta_f.value;
+  out->omega_f = s->omega_f.value;
+  for (int i = 0; i < 3; ++i) {
+    out->a[i] = s->adapt.a[i];
+    out->b[i] = s->adapt.b[i];
+    out->c[i] = s->adapt.c[i];
+  }
+  out->mode = s->mode;
+  out->errors = s->errors;
+}
+
+CommandStatus core_start(State* s, const Params& p) {
+  if (s->errors != 0) return kCmdFaulted;
+  if (s->mode == kModeRunning) return kCmdRunning;
+  if (validate(p) != kParamOk) return kCmdInvalidParams;
+  adapt_reset(&s->adapt, p);
+  s->pulse.active = false;
+  s->start_pending = true;
+  s->mode = kModeRunning;
+  return kCmdOk;
+}
+
+void core_stop(State* s) {
+  cut_pulse(s);
+  s->start_pending = false;
+  if (s->mode == kModeRunning) s->mode = kModeIdle;
+}
+
+void core_estop(State* s) {
+  cut_pulse(s);
+  s->start_pending = false;
+  s->errors |= kErrEstop;
+  s->mode = kModeFault;
+}
+
+void core_clear_faults(State* s) {
+  s->errors = 0;
+  if (s->mode == kModeFault) s->mode = kModeIdle;
+}
+
+ParamStatus core_set_param(const State& s, Params* p, uint16_t id, double value) {
+  if (s.mode == kModeRunning) return kParamBusy;
+  return set_param(p, id, value);
+}
+
+}  // namespace legswing

@@ -1,0 +1,139 @@
+// Controller parameters: one table, one struct, one validator.
+//
+// The table below is the single list of parameters. The struct, the wire
+// protocol's parameter ids (index in this table) and the Python binding's
+// name list are all generated from it; tests/test_params.py proves the Python
+// reference (sim/reference/params.py) has the same names, kinds and default
+// bits.
+//
+// Numeric type: every real-valued parameter is an IEEE-754 binary64 double.
+// The Teensy 4.1's Cortex-M7 has a double-precision FPU (FPv5-D16), and a
+// Python float is a binary64, so the Python reference needs no explicit
+// rounding step to agree with the firmware bit for bit.
+//
+// Defaults are the paper's simulation (Sec. 4.1); docs/decisions.md says
+// which defaults differ from a literal reading of the paper and why.
+#pragma once
+
+#include <stdint.h>
+
+namespace legswing {
+
+// X(name, kind, default, unit, description)
+// kind: D = double, U8 = small unsigned enum/flag.
+#define LEGSWING_PARAMS(X)                                                              \
+  X(variant, U8, 0, "-", "0=1Mo-1Me-1Ad, 1=2Mo-2Me-1Ad, 2=2Mo-2Me-2Ad")                 \
+  X(adaptive, U8, 1, "-", "1 = adapt a,b (eqs. 8-11), 0 = fixed (non-adaptive)")         \
+  X(perf, U8, 0, "-", "performance variable z: 0 = energy E, 1 = angular speed")         \
+  X(formulation, U8, 1, "-", "0 = delta form of eq. 7 (paper), 1 = affine (adds c)")     \
+  X(z0, D, 4.9298, "J or rad/s", "target z0: 0.5*m_hat*l_hat^2*3.14^2 for energy")       \
+  X(m_hat, D, 1.0, "kg", "model mass used in E = 0.5*m_hat*l_hat^2*w^2")                 \
+  X(l_hat, D, 1.0, "m", "model length used in E")                                        \
+  X(t_s, D, 0.1, "s", "pulse duration after the event")                                  \
+  X(u0, D, 0.0, "N*m", "nominal torque U0 (first half swing; second half uses -U0)")     \
+  X(u_min, D, -100.0, "N*m", "lower saturation of the pulse torque")                     \
+  X(u_max, D, 100.0, "N*m", "upper saturation of the pulse torque")                      \
+  X(torque_limit, D, 100.0, "N*m", "absolute safety limit; |u_min|,|u_max| <= this")     \
+  X(eps, D, 0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")               \
+  X(lambda_a, D, 0.25, "-", "learning rate of a, in (0,2)")                              \
+  X(lambda_b, D, 0.75, "-", "learning rate of b, in (0,2)")                              \
+  X(lambda_c, D, 0.5, "-", "learning rate of c (affine only), in (0,2)")                 \
+  X(a1, D, 1.0, "-", "1Mo: initial a")                                                   \
+  X(b1, D, 0.1546, "z/(N*m)", "1Mo: initial b")                                          \
+  X(c1, D, 0.0, "z", "1Mo: initial c (affine)")                                          \
+  X(a1_lo, D, 0.8124, "-", "1Mo: lower bound of a")                                      \
+  X(a1_hi, D, 1.0, "-", "1Mo: upper bound of a")                                         \
+  X(b1_lo, D, 0.1262, "z/(N*m)", "1Mo: lower bound of b")                                \
+  X(b1_hi, D, 0.1546, "z/(N*m)", "1Mo: upper bound of b")                                \
+  X(c1_lo, D, -2.0, "z", "1Mo: lower bound of c")                                        \
+  X(c1_hi, D, 2.0, "z", "1Mo: upper bound of c")                                         \
+  X(a2, D, 1.0, "-", "2Mo first half (i -> i+0.5): initial a")                           \
+  X(b2, D, 0.1546, "z/(N*m)", "2Mo first half: initial b")                               \
+  X(c2, D, 0.0, "z", "2Mo first half: initial c")                                        \
+  X(a2_lo, D, 0.9016, "-", "2Mo first half: lower bound of a")                           \
+  X(a2_hi, D, 1.0, "-", "2Mo first half: upper bound of a")                              \
+  X(b2_lo, D, 0.1397, "z/(N*m)", "2Mo first half: lower bound of b")                     \
+  X(b2_hi, D, 0.1546, "z/(N*m)", "2Mo first half: upper bound of b")                     \
+  X(c2_lo, D, -2.0, "z", "2Mo first half: lower bound of c")                             \
+  X(c2_hi, D, 2.0, "z", "2Mo first half: upper bound of c")                              \
+  X(a3, D, 1.0, "-", "2Mo second half (i+0.5 -> i+1): initial a (2Ad: unused)")          \
+  X(b3, D, -0.1546, "z/(N*m)", "2Mo second half: initial b, negative (2Ad: -b2)")        \
+  X(c3, D, 0.0, "z", "2Mo second half: initial c (2Ad: c2)")                             \
+  X(a3_lo, D, 0.9016, "-", "2Mo second half: lower bound of a")                          \
+  X(a3_hi, D, 1.0, "-", "2Mo second half: upper bound of a")                             \
+  X(b3_lo, D, -0.1546, "z/(N*m)", "2Mo second half: lower bound of b")                   \
+  X(b3_hi, D, -0.1397, "z/(N*m)", "2Mo second half: upper bound of b")                   \
+  X(c3_lo, D, -2.0, "z", "2Mo second half: lower bound of c")                            \
+  X(c3_hi, D, 2.0, "z", "2Mo second half: upper bound of c")                             \
+  X(alpha_theta, D, 1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")   \
+  X(alpha_omega, D, 1.0, "-", "exponential filter gain for omega, in (0,1]")             \
+  X(theta_arm, D, 0.05, "rad", "event hysteresis: |theta| must exceed this between events") \
+  X(theta_max, D, 6.283185307179586, "rad", "|theta| above this is a sensor fault")       \
+  X(omega_max, D, 40.0, "rad/s", "|omega| above this is a sensor fault")                 \
+  X(stale_timeout, D, 0.05, "s", "no fresh IMU sample for this long is a fault")
+
+enum Variant : uint8_t { kVariant1Mo1Me1Ad = 0, kVariant2Mo2Me1Ad = 1, kVariant2Mo2Me2Ad = 2 };
+enum Perf : uint8_t { kPerfEnergy = 0, kPerfOmega = 1 };
+enum Formulation : uint8_t { kFormulationDelta = 0, kFormulationAffine = 1 };
+
+struct Params {
+#define LEGSWING_PARAM_FIELD_D(name) double name;
+#define LEGSWING_PARAM_FIELD_U8(name) uint8_t name;
+#define LEGSWING_PARAM_FIELD(name, kind, dflt, unit, doc) LEGSWING_PARAM_FIELD_##kind(name)
+  LEGSWING_PARAMS(LEGSWING_PARAM_FIELD)
+#undef LEGSWING_PARAM_FIELD
+#undef LEGSWING_PARAM_FIELD_U8
+#undef LEGSWING_PARAM_FIELD_D
+};
+
+// Why a parameter set was rejected. The first failing check, in this order.
+enum ParamStatus : uint8_t {
+  kParamOk = 0,
+  kParamBusy = 1,            // a trial is running: parameters cannot change
+  kParamBadEnum = 2,         // variant, perf, formulation or adaptive out of range
+  kParamNonFinite = 3,       // some double is NaN or infinite
+  kParamLambda = 4,          // a learning rate outside (0, 2)
+  kParamEps = 5,             // eps <= 0
+  kParamPulse = 6,           // t_s <= 0
+  kParamUnordered = 7,       // some lower bound above its upper bound
+  kParamBIncludesZero = 8,   // a b interval contains 0 (b must keep one sign)
+  kParamInitOutside = 9,     // an initial a, b or c outside its bounds
+  kParamLimits = 10,         // u_min > u_max, torque_limit <= 0 or |u| > limit
+  kParamFilter = 11,         // alpha outside (0, 1]
+  kParamSafety = 12,         // theta_arm, theta_max, omega_max, stale_timeout
+  kParamModel = 13,          // m_hat or l_hat <= 0
+  kParamUnknownId = 14,      // wire: no parameter with that id
+  kParamNotInteger = 15,     // wire: an U8 parameter given a fractional value
+};
+
+enum ParamKind : uint8_t { kKindD = 0, kKindU8 = 1 };
+
+struct ParamInfo {
+  const char* name;
+  ParamKind kind;
+  double default_value;
+  const char* unit;
+  const char* doc;
+};
+
+// Number of parameters; a parameter's wire id is its index in the table.
+enum : uint16_t {
+#define LEGSWING_PARAM_COUNT_ONE(name, kind, dflt, unit, doc) +1
+  kParamCount = 0 LEGSWING_PARAMS(LEGSWING_PARAM_COUNT_ONE)
+#undef LEGSWING_PARAM_COUNT_ONE
+};
+
+extern const ParamInfo kParamTable[kParamCount];
+
+Params default_params();
+ParamStatus validate(const Params& p);
+
+// Read parameter `id` as a double (U8 values converted exactly).
+// Returns false for an unknown id.
+bool get_param(const Params& p, uint16_t id, double* value);
+
+// Set parameter `id` on a copy of `active`, validate the whole set, and
+// commit only if valid: a rejected value changes nothing.
+ParamStatus set_param(Params* active, uint16_t id, double value);
+
+}  // namespace legswing

@@ -1,0 +1,1 @@
+"""legswing host tools: logger, commands, analysis and the command line."""

@@ -1,0 +1,147 @@
+"""Mirror of ``adaptive.hpp``: adaptive update (eqs. 2-4, 8-11) and deadbeat law.
+
+Models 0, 1, 2 are the paper's models 1, 2, 3. 2Mo-2Me-2Ad keeps one set
+(index 1) and reads it for model 3 as (a2, -b2, c2), eq. 14. Every
+expression below has the same operands in the same order as adaptive.cpp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sim.reference.numeric import clamp
+from sim.reference.params import Formulation, Params, Variant
+
+
+@dataclass
+class Pending:
+    valid: bool = False
+    model: int = 0
+    dz: float = 0.0
+    du: float = 0.0
+
+
+@dataclass
+class AdaptState:
+    a: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    b: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    c: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    pending: Pending = field(default_factory=Pending)
+
+
+@dataclass
+class EventResult:
+    acted: bool = False
+    adapted: int = 0  # model number 1..3 adapted at this event, 0 none
+    pred_error: float = 0.0
+    dz: float = 0.0
+    u_cmd: float = 0.0
+    u_applied: float = 0.0
+
+
+def _shared_halves(p: Params) -> bool:
+    return p.variant == Variant.V2MO_2ME_2AD
+
+
+def _storage_of(p: Params, m: int) -> int:
+    return 1 if (_shared_halves(p) and m == 2) else m
+
+
+def _b_sign_of(p: Params, m: int) -> float:
+    return -1.0 if (_shared_halves(p) and m == 2) else 1.0
+
+
+def _bounds_of(p: Params, m: int) -> tuple[float, float, float, float, float, float]:
+    if m == 0:
+        return (p.a1_lo, p.a1_hi, p.b1_lo, p.b1_hi, p.c1_lo, p.c1_hi)
+    if m == 1 or _shared_halves(p):
+        b2 = (p.a2_lo, p.a2_hi, p.b2_lo, p.b2_hi, p.c2_lo, p.c2_hi)
+        if m == 1:
+            return b2
+        # 2Ad, model 3: b3 = -b2 lies in [-b2_hi, -b2_lo].
+        return (b2[0], b2[1], -b2[3], -b2[2], b2[4], b2[5])
+    return (p.a3_lo, p.a3_hi, p.b3_lo, p.b3_hi, p.c3_lo, p.c3_hi)
+
+
+def _u0_of(p: Params, m: int) -> float:
+    return -p.u0 if m == 2 else p.u0
+
+
+def _model_opened(p: Params, direction: int) -> int:
+    if p.variant == Variant.V1MO_1ME_1AD:
+        return 0 if direction > 0 else -1
+    return 1 if direction > 0 else 2
+
+
+def _mirror_shared(p: Params, s: AdaptState) -> None:
+    if not _shared_halves(p):
+        return
+    s.a[2] = s.a[1]
+    s.b[2] = -s.b[1]
+    s.c[2] = s.c[1]
+
+
+def adapt_reset(s: AdaptState, p: Params) -> None:
+    s.a[:] = [p.a1, p.a2, p.a3]
+    s.b[:] = [p.b1, p.b2, p.b3]
+    s.c[:] = [p.c1, p.c2, p.c3]
+    _mirror_shared(p, s)
+    s.pending = Pending()
+
+
+def adapt_invalidate(s: AdaptState) -> None:
+    s.pending.valid = False
+
+
+def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
+    """One event: ``direction`` +1 (instants i) or -1 (i + 0.5), ``z`` measured."""
+    r = EventResult()
+    affine = p.formulation == Formulation.AFFINE
+    opened = _model_opened(p, direction)
+    dz = z - p.z0
+    r.dz = dz
+    if opened < 0:
+        return r
+
+    closed = 0 if p.variant == Variant.V1MO_1ME_1AD else (2 if opened == 1 else 1)
+    if p.adaptive and s.pending.valid and s.pending.model == closed:
+        k = _storage_of(p, closed)
+        sign = _b_sign_of(p, closed)
+        a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = _bounds_of(p, closed)
+        a = s.a[k]
+        b = sign * s.b[k]
+        c = s.c[k] if affine else 0.0
+        dz_k = s.pending.dz
+        du_k = s.pending.du
+        # eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c, affine]
+        e = dz - a * dz_k - b * du_k
+        if affine:
+            e = e - c
+        # eq. 3: n^2 = eps + X'X
+        n2 = p.eps + dz_k * dz_k + du_k * du_k
+        if affine:
+            n2 = n2 + 1.0
+        g = e / n2
+        # eqs. 8-11: gradient step, then projection onto the bounds.
+        s.a[k] = clamp(a + p.lambda_a * g * dz_k, a_lo, a_hi)
+        s.b[k] = sign * clamp(b + p.lambda_b * g * du_k, b_lo, b_hi)
+        if affine:
+            s.c[k] = clamp(c + p.lambda_c * g, c_lo, c_hi)
+        _mirror_shared(p, s)
+        r.adapted = closed + 1
+        r.pred_error = e
+
+    # Deadbeat: delta dU = -(a/b) dz ; affine dU = -(a dz + c)/b
+    k = _storage_of(p, opened)
+    sign = _b_sign_of(p, opened)
+    a = s.a[k]
+    b = sign * s.b[k]
+    du = -(a / b) * dz
+    if affine:
+        du = -(a * dz + s.c[k]) / b
+    u0 = _u0_of(p, opened)
+    r.u_cmd = u0 + du
+    r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit)
+    r.acted = True
+    s.pending = Pending(True, opened, dz, r.u_applied - u0)
+    return r

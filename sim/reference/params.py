@@ -1,0 +1,251 @@
+"""Mirror of ``params.hpp``: the parameter set, its table and its validator.
+
+Field order is the C++ table order, so a field's index is its wire id;
+tests/test_params.py proves names, kinds and default bits agree with the
+compiled table. Every real parameter is a binary64 float, as in C++.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+from sim.reference.numeric import is_finite
+
+
+class Variant(IntEnum):
+    V1MO_1ME_1AD = 0
+    V2MO_2ME_1AD = 1
+    V2MO_2ME_2AD = 2
+
+
+VARIANT_NAMES = {"1Mo-1Me-1Ad": 0, "2Mo-2Me-1Ad": 1, "2Mo-2Me-2Ad": 2}
+
+
+class Perf(IntEnum):
+    ENERGY = 0
+    OMEGA = 1
+
+
+class Formulation(IntEnum):
+    DELTA = 0
+    AFFINE = 1
+
+
+class ParamStatus(IntEnum):
+    OK = 0
+    BUSY = 1
+    BAD_ENUM = 2
+    NON_FINITE = 3
+    LAMBDA = 4
+    EPS = 5
+    PULSE = 6
+    UNORDERED = 7
+    B_INCLUDES_ZERO = 8
+    INIT_OUTSIDE = 9
+    LIMITS = 10
+    FILTER = 11
+    SAFETY = 12
+    MODEL = 13
+    UNKNOWN_ID = 14
+    NOT_INTEGER = 15
+
+
+def _p(default: float | int, unit: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+@dataclass
+class Params:
+    variant: int = _p(0, "-", "0=1Mo-1Me-1Ad, 1=2Mo-2Me-1Ad, 2=2Mo-2Me-2Ad")
+    adaptive: int = _p(1, "-", "1 = adapt a,b (eqs. 8-11), 0 = fixed (non-adaptive)")
+    perf: int = _p(0, "-", "performance variable z: 0 = energy E, 1 = angular speed")
+    formulation: int = _p(1, "-", "0 = delta form of eq. 7 (paper), 1 = affine (adds c)")
+    z0: float = _p(4.9298, "J or rad/s", "target z0: 0.5*m_hat*l_hat^2*3.14^2 for energy")
+    m_hat: float = _p(1.0, "kg", "model mass used in E = 0.5*m_hat*l_hat^2*w^2")
+    l_hat: float = _p(1.0, "m", "model length used in E")
+    t_s: float = _p(0.1, "s", "pulse duration after the event")
+    u0: float = _p(0.0, "N*m", "nominal torque U0 (first half swing; second half uses -U0)")
+    u_min: float = _p(-100.0, "N*m", "lower saturation of the pulse torque")
+    u_max: float = _p(100.0, "N*m", "upper saturation of the pulse torque")
+    torque_limit: float = _p(100.0, "N*m", "absolute safety limit; |u_min|,|u_max| <= this")
+    eps: float = _p(0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")
+    lambda_a: float = _p(0.25, "-", "learning rate of a, in (0,2)")
+    lambda_b: float = _p(0.75, "-", "learning rate of b, in (0,2)")
+    lambda_c: float = _p(0.5, "-", "learning rate of c (affine only), in (0,2)")
+    a1: float = _p(1.0, "-", "1Mo: initial a")
+    b1: float = _p(0.1546, "z/(N*m)", "1Mo: initial b")
+    c1: float = _p(0.0, "z", "1Mo: initial c (affine)")
+    a1_lo: float = _p(0.8124, "-", "1Mo: lower bound of a")
+    a1_hi: float = _p(1.0, "-", "1Mo: upper bound of a")
+    b1_lo: float = _p(0.1262, "z/(N*m)", "1Mo: lower bound of b")
+    b1_hi: float = _p(0.1546, "z/(N*m)", "1Mo: upper bound of b")
+    c1_lo: float = _p(-2.0, "z", "1Mo: lower bound of c")
+    c1_hi: float = _p(2.0, "z", "1Mo: upper bound of c")
+    a2: float = _p(1.0, "-", "2Mo first half (i -> i+0.5): initial a")
+    b2: float = _p(0.1546, "z/(N*m)", "2Mo first half: initial b")
+    c2: float = _p(0.0, "z", "2Mo first half: initial c")
+    a2_lo: float = _p(0.9016, "-", "2Mo first half: lower bound of a")
+    a2_hi: float = _p(1.0, "-", "2Mo first half: upper bound of a")
+    b2_lo: float = _p(0.1397, "z/(N*m)", "2Mo first half: lower bound of b")
+    b2_hi: float = _p(0.1546, "z/(N*m)", "2Mo first half: upper bound of b")
+    c2_lo: float = _p(-2.0, "z", "2Mo first half: lower bound of c")
+    c2_hi: float = _p(2.0, "z", "2Mo first half: upper bound of c")
+    a3: float = _p(1.0, "-", "2Mo second half (i+0.5 -> i+1): initial a (2Ad: unused)")
+    b3: float = _p(-0.1546, "z/(N*m)", "2Mo second half: initial b, negative (2Ad: -b2)")
+    c3: float = _p(0.0, "z", "2Mo second half: initial c (2Ad: c2)")
+    a3_lo: float = _p(0.9016, "-", "2Mo second half: lower bound of a")
+    a3_hi: float = _p(1.0, "-", "2Mo second half: upper bound of a")
+    b3_lo: float = _p(-0.1546, "z/(N*m)", "2Mo second half: lower bound of b")
+    b3_hi: float = _p(-0.1397, "z/(N*m)", "2Mo second half: upper bound of b")
+    c3_lo: float = _p(-2.0, "z", "2Mo second half: lower bound of c")
+    c3_hi: float = _p(2.0, "z", "2Mo second half: upper bound of c")
+    alpha_theta: float = _p(1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")
+    alpha_omega: float = _p(1.0, "-", "exponential filter gain for omega, in (0,1]")
+    theta_arm: float = _p(0.05, "rad", "event hysteresis: |theta| must exceed this between events")
+    theta_max: float = _p(6.283185307179586, "rad", "|theta| above this is a sensor fault")
+    omega_max: float = _p(40.0, "rad/s", "|omega| above this is a sensor fault")
+    stale_timeout: float = _p(0.05, "s", "no fresh IMU sample for this long is a fault")
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    name: str
+    kind: str  # "D" double, "U8" small unsigned integer
+    default: float
+    unit: str
+    doc: str
+
+
+PARAM_TABLE: tuple[ParamInfo, ...] = tuple(
+    ParamInfo(
+        f.name,
+        "U8" if f.type in ("int", int) else "D",
+        float(f.default),
+        f.metadata["unit"],
+        f.metadata["doc"],
+    )
+    for f in dataclasses.fields(Params)
+)
+PARAM_IDS: dict[str, int] = {info.name: i for i, info in enumerate(PARAM_TABLE)}
+
+
+def default_params() -> Params:
+    return Params()
+
+
+def _model_view(p: Params, i: int) -> tuple[float, ...]:
+    if i == 0:
+        return (p.a1, p.b1, p.c1, p.a1_lo, p.a1_hi, p.b1_lo, p.b1_hi, p.c1_lo, p.c1_hi)
+    if i == 1:
+        return (p.a2, p.b2, p.c2, p.a2_lo, p.a2_hi, p.b2_lo, p.b2_hi, p.c2_lo, p.c2_hi)
+    return (p.a3, p.b3, p.c3, p.a3_lo, p.a3_hi, p.b3_lo, p.b3_hi, p.c3_lo, p.c3_hi)
+
+
+def _inside(x: float, lo: float, hi: float) -> bool:
+    return x >= lo and x <= hi
+
+
+def _learning_rate_ok(lam: float) -> bool:
+    return lam > 0.0 and lam < 2.0
+
+
+def validate(p: Params) -> ParamStatus:
+    """The first failing check, in the order of ``validate()`` in params.cpp."""
+    if p.variant > 2 or p.adaptive > 1 or p.perf > 1 or p.formulation > 1:
+        return ParamStatus.BAD_ENUM
+    if not all(is_finite(getattr(p, info.name)) for info in PARAM_TABLE if info.kind == "D"):
+        return ParamStatus.NON_FINITE
+    if not (
+        _learning_rate_ok(p.lambda_a)
+        and _learning_rate_ok(p.lambda_b)
+        and _learning_rate_ok(p.lambda_c)
+    ):
+        return ParamStatus.LAMBDA
+    if not (p.eps > 0.0):
+        return ParamStatus.EPS
+    if not (p.t_s > 0.0):
+        return ParamStatus.PULSE
+    for i in range(3):
+        _, _, _, a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = _model_view(p, i)
+        if a_lo > a_hi or b_lo > b_hi or c_lo > c_hi:
+            return ParamStatus.UNORDERED
+    for i in range(3):
+        b_lo, b_hi = _model_view(p, i)[5:7]
+        if not (b_lo > 0.0 or b_hi < 0.0):
+            return ParamStatus.B_INCLUDES_ZERO
+    for i in range(3):
+        a, b, c, a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = _model_view(p, i)
+        if not (_inside(a, a_lo, a_hi) and _inside(b, b_lo, b_hi) and _inside(c, c_lo, c_hi)):
+            return ParamStatus.INIT_OUTSIDE
+    if (
+        p.u_min > p.u_max
+        or not (p.torque_limit > 0.0)
+        or p.u_max > p.torque_limit
+        or p.u_min < -p.torque_limit
+    ):
+        return ParamStatus.LIMITS
+    if not (p.alpha_theta > 0.0 and p.alpha_theta <= 1.0) or not (
+        p.alpha_omega > 0.0 and p.alpha_omega <= 1.0
+    ):
+        return ParamStatus.FILTER
+    if (
+        not (p.theta_arm > 0.0)
+        or not (p.theta_max > p.theta_arm)
+        or not (p.omega_max > 0.0)
+        or not (p.stale_timeout > 0.0)
+    ):
+        return ParamStatus.SAFETY
+    if not (p.m_hat > 0.0) or not (p.l_hat > 0.0):
+        return ParamStatus.MODEL
+    return ParamStatus.OK
+
+
+def get_param(p: Params, param_id: int) -> float:
+    """Parameter ``param_id`` as a float; KeyError for an unknown id."""
+    if not 0 <= param_id < len(PARAM_TABLE):
+        raise KeyError(param_id)
+    return float(getattr(p, PARAM_TABLE[param_id].name))
+
+
+def set_param(p: Params, param_id: int, value: float) -> tuple[Params, ParamStatus]:
+    """Mirror of ``set_param``: the new set if valid, else ``p`` unchanged."""
+    if not 0 <= param_id < len(PARAM_TABLE):
+        return p, ParamStatus.UNKNOWN_ID
+    info = PARAM_TABLE[param_id]
+    if info.kind == "U8":
+        if not (value >= 0.0 and value <= 255.0) or float(int(value)) != value:
+            return p, (ParamStatus.NOT_INTEGER if is_finite(value) else ParamStatus.NON_FINITE)
+        proposed = dataclasses.replace(p, **{info.name: int(value)})
+    else:
+        proposed = dataclasses.replace(p, **{info.name: float(value)})
+    status = validate(proposed)
+    return (proposed, status) if status == ParamStatus.OK else (p, status)
+
+
+def params_from_mapping(values: dict[str, Any], base: Params | None = None) -> Params:
+    """A Params from ``{name: value}``; ValueError names any unknown key or bad type."""
+    base = base if base is not None else Params()
+    unknown = sorted(set(values) - set(PARAM_IDS))
+    if unknown:
+        raise ValueError(f"unknown parameter(s): {', '.join(unknown)}")
+    updates: dict[str, Any] = {}
+    for name, value in values.items():
+        kind = PARAM_TABLE[PARAM_IDS[name]].kind
+        if kind == "U8":
+            if isinstance(value, str) and name == "variant" and value in VARIANT_NAMES:
+                value = VARIANT_NAMES[value]
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 255:
+                raise ValueError(f"parameter {name} must be an integer 0..255, got {value!r}")
+            updates[name] = int(value)
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"parameter {name} must be a number, got {value!r}")
+            updates[name] = float(value)
+    return dataclasses.replace(base, **updates)
+
+
+def params_to_mapping(p: Params) -> dict[str, float | int]:
+    return {info.name: getattr(p, info.name) for info in PARAM_TABLE}
