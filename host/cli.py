@@ -13,14 +13,14 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from host.errors import UserError
+
+__all__ = ["UserError", "build_parser", "main"]
+
 # Modules that register subcommands, in help order.
 _COMMANDS: tuple[str, ...] = (
     "host.replay_cli",
 )
-
-
-class UserError(Exception):
-    """A mistake in the user's input: reported as ``legswing: <message>``."""
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from host.cli import UserError
+from host.errors import UserError
 from host.replay import IMPLEMENTATIONS, ReplayInputError, ReplaySummary, replay_file
 
 

@@ -87,8 +87,8 @@ def scripts(draw: st.DrawFn) -> list[tuple[Any, ...]]:
     )
     p_bad = float(rng.choice([0.0, 0.0, 1e-4, 1e-3, 3e-3]))
     script: list[tuple[Any, ...]] = [("start",)]
-    for i, (t, th, om, fr) in enumerate(zip(stream.t_us.tolist(), stream.theta.tolist(),
-                                            stream.omega.tolist(), stream.fresh.tolist())):
+    for t, th, om, fr in zip(stream.t_us.tolist(), stream.theta.tolist(),
+                             stream.omega.tolist(), stream.fresh.tolist()):
         if rng.random() < p_bad:
             th = float(rng.choice(PATHOLOGICAL))
         if rng.random() < p_bad:

@@ -24,7 +24,7 @@ from sim.reference.errors import HW_FAULT_MASK, ErrorBit
 from sim.reference.event_detector import Crossing, EventDetector, detector_reset, detector_update
 from sim.reference.filter import ExpFilter, filter_reset, filter_update
 from sim.reference.numeric import abs_value, i32, is_finite, u32
-from sim.reference.params import ParamStatus, Params, Perf, set_param, validate
+from sim.reference.params import Params, ParamStatus, Perf, set_param, validate
 
 
 class Mode(IntEnum):
@@ -82,8 +82,9 @@ class Output:
     errors: int = 0
 
 
-def _elapsed_s(now_us: int, then_us: int) -> float:
-    return float(u32(now_us - then_us)) * 1e-6
+def _elapsed_us(now_us: int, then_us: int) -> float:
+    """Durations compare in microseconds: t_s * 1e6 is exact where n * 1e-6 is not."""
+    return float(u32(now_us - then_us))
 
 
 def _sample_errors(p: Params, theta: float, omega: float) -> int:
@@ -159,7 +160,7 @@ def core_step(
         crossing = detector_update(s.detector, p.theta_arm, t_us, th, om)
 
     # 3. Stale sensor; any latched error stops the trial with zero torque.
-    if _elapsed_s(t_us, s.last_fresh_us) > p.stale_timeout:
+    if _elapsed_us(t_us, s.last_fresh_us) > p.stale_timeout * 1e6:
         s.errors |= ErrorBit.SENSOR_STALE
     if s.errors != 0:
         if s.mode == Mode.RUNNING:
@@ -190,7 +191,7 @@ def core_step(
         out.pred_error = r.pred_error
 
     # 5. Pulse: constant torque for t_s from the tick that set it.
-    if s.pulse.active and not (_elapsed_s(t_us, s.pulse.start_us) < p.t_s):
+    if s.pulse.active and not (_elapsed_us(t_us, s.pulse.start_us) < p.t_s * 1e6):
         s.pulse.active = False
     on = s.mode == Mode.RUNNING and s.pulse.active
     out.u_cmd = s.pulse.u_cmd if on else 0.0

@@ -6,9 +6,11 @@ namespace legswing {
 
 namespace {
 
-// Elapsed time between two wrapping microsecond stamps, in seconds.
-double elapsed_s(uint32_t now_us, uint32_t then_us) {
-  return static_cast<double>(static_cast<uint32_t>(now_us - then_us)) * 1e-6;
+// Elapsed time between two wrapping microsecond stamps, in microseconds.
+// Durations are compared in microseconds (t_s * 1e6 is exactly 100000 for
+// t_s = 0.1, while 100000 * 1e-6 rounds below 0.1 and would add a tick).
+double elapsed_us(uint32_t now_us, uint32_t then_us) {
+  return static_cast<double>(static_cast<uint32_t>(now_us - then_us));
 }
 
 uint32_t sample_errors(const Params& p, const Input& in) {
@@ -75,7 +77,7 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   }
 
   // 3. Stale sensor; any latched error stops the trial with zero torque.
-  if (elapsed_s(in.t_us, s->last_fresh_us) > p.stale_timeout) s->errors |= kErrSensorStale;
+  if (elapsed_us(in.t_us, s->last_fresh_us) > p.stale_timeout * 1e6) s->errors |= kErrSensorStale;
   if (s->errors != 0) {
     if (s->mode == kModeRunning) cut_pulse(s);
     s->mode = kModeFault;
@@ -114,7 +116,7 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   }
 
   // 5. Pulse: constant torque for t_s from the tick that set it.
-  if (s->pulse.active && !(elapsed_s(in.t_us, s->pulse.start_us) < p.t_s)) {
+  if (s->pulse.active && !(elapsed_us(in.t_us, s->pulse.start_us) < p.t_s * 1e6)) {
     s->pulse.active = false;
   }
   const bool on = s->mode == kModeRunning && s->pulse.active;
