@@ -7,6 +7,7 @@ from pathlib import Path
 
 from host.errors import UserError
 from host.replay import IMPLEMENTATIONS, ReplayInputError, ReplaySummary, replay_file
+from host.target_build import TargetError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -40,7 +41,7 @@ def format_summary(s: ReplaySummary) -> str:
 def _main(args: argparse.Namespace) -> int:
     try:
         summary = replay_file(args.input, args.out, args.impl, args.params)
-    except ReplayInputError as exc:
+    except (ReplayInputError, TargetError) as exc:  # bad input, or no ARM toolchain/QEMU
         raise UserError(str(exc)) from None
     print(format_summary(summary))
     return 0
