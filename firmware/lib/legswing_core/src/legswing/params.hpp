@@ -37,7 +37,7 @@ namespace legswing {
   X(eps, D, 0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")               \
   X(lambda_a, D, 0.25, "-", "learning rate of a, in (0,2)")                              \
   X(lambda_b, D, 0.75, "-", "learning rate of b, in (0,2)")                              \
-  X(lambda_c, D, 0.5, "-", "learning rate of c (affine only), in (0,2)")                 \
+  X(lambda_c, D, 1.5, "-", "learning rate of c (affine only), in (0,2)")                 \
   X(a1, D, 1.0, "-", "1Mo: initial a")                                                   \
   X(b1, D, 0.1546, "z/(N*m)", "1Mo: initial b")                                          \
   X(c1, D, 0.0, "z", "1Mo: initial c (affine)")                                          \

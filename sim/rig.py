@@ -1,0 +1,208 @@
+"""The bench rig of Sec. 4.2-4.3 as a tick-level plant, and Fig. 7-8.
+
+Trials as in Sec. 4.3: 1Mo-1Me-1Ad with z = theta' (z0 = 3.14 rad/s),
+a = 0.7, b = 0.1546, lambda_a = 0.2, lambda_b = 0.8, a in [0.7, 1],
+b in [0.15, 0.3], starting at rest at theta = 0, one-way cable (u >= 0),
+BNO055 at 100 Hz with noise, exponential filter. Five noise seeds per added
+mass, adaptive and non-adaptive; the figures show mean +- 1 sd per swing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.imu import ImuConfig, ImuModel
+from sim.motor import MotorConfig, MotorModel
+from sim.plant import RigConfig, TickPlant
+from sim.reference.params import Params, Perf, Variant, default_params, validate
+from sim.tick_loop import run_ticks
+
+RIG_MASSES = (0.3, 0.5)  # kg, paper Sec. 4.3
+RIG_SEEDS = (0, 1, 2, 3, 4)  # five trials per mass, paper Sec. 4.3
+FILTER_ALPHA = 0.5  # exponential filter gain at 100 Hz, assumed (paper ref. [39] gives none)
+# Learning rate of the affine offset on the rig. The paper re-tuned lambda_a,
+# lambda_b for hardware; likewise the simulation default 1.5 is too eager
+# for a noisy rig whose b is above its bounds (docs/simulation.md measures
+# 0.2, 0.5, 1.5): 0.5 is the rig's value.
+RIG_LAMBDA_C = 0.5
+
+
+def rig_params(motor: MotorConfig, base: Params | None = None) -> Params:
+    """The controller of Sec. 4.3 on top of ``base`` (default: the firmware defaults)."""
+    base = base if base is not None else default_params()
+    limit = motor.joint_limit()
+    p = dataclasses.replace(
+        base,
+        variant=Variant.V1MO_1ME_1AD,
+        perf=Perf.OMEGA,
+        z0=3.14,
+        a1=0.7, b1=0.1546, a1_lo=0.7, a1_hi=1.0, b1_lo=0.15, b1_hi=0.3,
+        lambda_a=0.2, lambda_b=0.8, lambda_c=RIG_LAMBDA_C,
+        u_min=0.0, u_max=limit, torque_limit=limit,  # the cable only pulls
+        alpha_theta=FILTER_ALPHA, alpha_omega=FILTER_ALPHA,
+    )
+    status = validate(p)
+    if status != 0:
+        raise ValueError(f"rig parameters do not validate: {status.name}")
+    return p
+
+
+@dataclass(frozen=True)
+class RigTrial:
+    """Per-swing results of one trial."""
+
+    added_mass: float
+    seed: int
+    adaptive: bool
+    error_pct: list[float]  # signed % error of z at each swing (0 = the start)
+    torque: list[float]  # pulse torque applied at each swing (N*m)
+    t: list[float]  # time of each swing's event (s)
+    a: list[float]  # a-hat after each swing
+    b: list[float]  # b-hat after each swing
+
+
+@dataclass(frozen=True)
+class RigSetup:
+    rig: RigConfig = RigConfig()
+    motor: MotorConfig = MotorConfig()
+    imu: ImuConfig = ImuConfig()
+    base: Params | None = None
+    duration_s: float = 30.0
+
+
+def run_trial(setup: RigSetup, added_mass: float, seed: int, adaptive: bool) -> RigTrial:
+    rig = dataclasses.replace(setup.rig, added_mass=added_mass)
+    p = dataclasses.replace(rig_params(setup.motor, setup.base), adaptive=int(adaptive))
+    plant = TickPlant(rig.pendulum())  # at rest at theta = 0
+    imu = ImuModel(dataclasses.replace(setup.imu, seed=seed))
+    log = run_ticks(p, plant, imu, MotorModel(setup.motor), round(setup.duration_s / plant.dt))
+    rows = log.event_rows()
+    z = log.array("z")[rows]
+    a = [row[0] for row in (log.columns["a"][i] for i in rows)]
+    b = [row[0] for row in (log.columns["b"][i] for i in rows)]
+    return RigTrial(
+        added_mass, seed, adaptive,
+        [float(100.0 * (v - p.z0) / p.z0) for v in z],
+        [float(v) for v in log.array("u_applied")[rows]],
+        [float(v) for v in log.array("t")[rows]],
+        [float(v) for v in a], [float(v) for v in b],
+    )
+
+
+def _job(args: tuple[RigSetup, float, int, bool]) -> RigTrial:
+    return run_trial(*args)
+
+
+def run_rig(
+    setup: RigSetup,
+    masses: tuple[float, ...] = RIG_MASSES,
+    seeds: tuple[int, ...] = RIG_SEEDS,
+    workers: int | None = None,
+) -> list[RigTrial]:
+    """Every (mass, seed, adaptive) trial; deterministic whatever ``workers``."""
+    jobs = [(setup, m, s, ad) for m in masses for ad in (True, False) for s in seeds]
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if n <= 1:
+        return [_job(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(_job, jobs))
+
+
+def _stack(series: list[list[float]]) -> np.ndarray:
+    n = min(len(s) for s in series)
+    return np.array([s[:n] for s in series], dtype=float)
+
+
+def summarize(trials: list[RigTrial], tail: int = 10) -> dict[str, Any]:
+    """Mean and sd per swing, and the mean |error| of the last ``tail`` swings."""
+    out: dict[str, Any] = {}
+    for mass in sorted({t.added_mass for t in trials}):
+        for adaptive in (True, False):
+            sel = [t for t in trials if t.added_mass == mass and t.adaptive == adaptive]
+            err = _stack([t.error_pct for t in sel])
+            tq = _stack([t.torque for t in sel])
+            key = f"{mass:g}kg/{'adaptive' if adaptive else 'fixed'}"
+            out[key] = {
+                "error_pct_mean": err.mean(axis=0).round(4).tolist(),
+                "error_pct_sd": err.std(axis=0, ddof=1).round(4).tolist(),
+                "torque_mean": tq.mean(axis=0).round(4).tolist(),
+                "torque_sd": tq.std(axis=0, ddof=1).round(4).tolist(),
+                "tail_abs_error_pct": float(np.abs(err[:, -tail:]).mean().round(3)),
+                "tail_torque_sd": float(tq[:, -tail:].std(axis=1, ddof=1).mean().round(4)),
+                "a_final": [round(t.a[-1], 4) for t in sel],
+                "b_final": [round(t.b[-1], 4) for t in sel],
+                "gain_final": [round(t.a[-1] / t.b[-1], 4) for t in sel],
+            }
+    return out
+
+
+def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
+    """fig7_error_torque.png and fig8_parameters.png, laid out as the paper's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    masses = sorted({t.added_mass for t in trials})
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+
+    fig, axes = plt.subplots(2, len(masses), figsize=(11, 7), sharex=True, squeeze=False)
+    panel = iter("abcd")
+    for row, (field, label) in enumerate((("error_pct", "error (%)"), ("torque", "torque (N m)"))):
+        for col, mass in enumerate(masses):
+            ax = axes[row][col]
+            for adaptive, color, style, name in ((False, "tab:blue", "--", "non-adaptive"), (True, "tab:red", "-", "adaptive (1Mo-1Me-1Ad)")):
+                sel = [t for t in trials if t.added_mass == mass and t.adaptive == adaptive]
+                data = _stack([getattr(t, field) for t in sel])
+                k = np.arange(data.shape[1])
+                mean, sd = data.mean(axis=0), data.std(axis=0, ddof=1)
+                ax.plot(k, mean, style, color=color, label=name, lw=1.8)
+                ax.fill_between(k, mean - sd, mean + sd, color=color, alpha=0.2, lw=0)
+            if row == 0:
+                ax.axhline(0.0, color="k", lw=0.6)
+                ax.set_ylim(-40, 40)
+                ax.annotate("iteration 0: -100 % (at rest)", (0.02, 0.04), xycoords="axes fraction", fontsize=8)
+            ax.set_title(f"({next(panel)}) added mass {mass:g} kg", fontsize=10)
+            ax.set_ylabel(label)
+            if row == 1:
+                ax.set_xlabel("iteration (swing)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle("Rig: error and torque per swing, five seeds, mean $\\pm$ 1 sd (cf. paper Fig. 7)")
+    fig.tight_layout()
+    path = out_dir / "fig7_error_torque.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    paths.append(path)
+
+    fig, axes = plt.subplots(2, len(masses), figsize=(11, 7), sharex=True, squeeze=False)
+    panel = iter("abcd")
+    for row, (field, label, fixed) in enumerate((("a", r"$\hat a$", 0.7), ("b", r"$\hat b$", 0.1546))):
+        for col, mass in enumerate(masses):
+            ax = axes[row][col]
+            for t in (t for t in trials if t.added_mass == mass and t.adaptive):
+                ax.step(t.t, getattr(t, field), where="post", lw=1.4, label=f"seed {t.seed}")
+            ax.axhline(fixed, color="k", ls="--", lw=1.2, label="non-adaptive")
+            ax.set_title(f"({next(panel)}) added mass {mass:g} kg", fontsize=10)
+            ax.set_ylabel(label)
+            if row == 1:
+                ax.set_xlabel("time (s)")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7, ncol=2)
+    fig.suptitle("Rig: adapted parameters over time, one line per trial (cf. paper Fig. 8)")
+    fig.tight_layout()
+    path = out_dir / "fig8_parameters.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    paths.append(path)
+    return paths

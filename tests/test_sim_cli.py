@@ -1,0 +1,71 @@
+"""``legswing sim`` commands and the reproduce summary (paper Sec. 4.1)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from host.cli import main
+from sim.reproduce import default_config, reproduce
+from sim.sweep import SweepConfig, grid, run_sweep
+
+VARIANTS = ("1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad")
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_linearize_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "linearize", "--json", "--box-grid", "2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"E0", "U0", "t_s", "models"} <= set(out)
+    for name in ("1Mo", "2Mo"):
+        m = out["models"][name]
+        assert {"a", "b", "a_bounds", "b_bounds"} <= set(m)
+        assert m["a_bounds"][0] <= m["a"] <= m["a_bounds"][1] + 1e-9
+    assert out["E0"] == pytest.approx(0.5 * 3.14**2)  # paper: E0 = 0.5 m_hat l_hat^2 3.14^2
+    assert out["t_s"] == 0.1  # paper Sec. 4.1
+
+
+def test_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "reproduce", "--out", "/tmp/unused", "--m", "-1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "legswing sim: --m must be a positive number, got -1.0"
+
+
+def test_reproduce_summary_matches_the_papers_claims(tmp_path: Path) -> None:
+    summary = reproduce(tmp_path, default_config())
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert set(on_disk) == set(VARIANTS)
+    for v in VARIANTS:
+        for mode in ("adaptive", "fixed"):
+            entry = on_disk[v][mode]
+            assert {"error_pct", "settle_2", "settle_10"} <= set(entry)
+            assert entry["error_pct"][0] == pytest.approx(30.0)  # paper: start at 30 % error
+    for name in ("fig4a", "fig4b", "fig4c", "fig4d", "fig5a", "fig5b"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:8] == PNG
+    # Paper Sec. 4.1 claims, reproduced by the default parameters:
+    for v in VARIANTS:
+        assert abs(summary[v]["adaptive"]["error_pct"][-1]) < 1.0  # adaptive -> ~0 %
+    s2 = {v: summary[v]["adaptive"]["settle_2"] for v in VARIANTS}
+    assert None not in s2.values()
+    assert s2["2Mo-2Me-2Ad"] <= s2["2Mo-2Me-1Ad"] < s2["1Mo-1Me-1Ad"]  # 2Ad fastest, 1Mo slowest
+    fixed_1mo = summary["1Mo-1Me-1Ad"]["fixed"]["error_pct"][-1]
+    assert 5.0 < abs(fixed_1mo) < 15.0  # "settled at 10 %"
+
+
+def test_sweep_cli_writes_table_and_heatmap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["sim", "sweep", "--grid", "2", "--periods", "4", "--workers", "1", "--no-progress",
+            "--out", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "1Mo-1Me-1Ad adaptive" in out and "m \\ c" in out
+    assert (tmp_path / "sweep_settle_2.png").read_bytes()[:8] == PNG
+    rows = json.loads((tmp_path / "sweep.json").read_text())["points"]
+    assert len(rows) == 2 * 2 * 3 * 2  # grid x grid x variants x {adaptive, fixed}
+
+
+def test_parallel_sweep_equals_serial() -> None:
+    config = SweepConfig(default_config().params, periods=3)
+    ms, cs = grid(1.0, 3.0, 2), grid(0.0, 0.2, 1)
+    assert run_sweep(config, ms, cs, workers=2).points == run_sweep(config, ms, cs, workers=1).points
