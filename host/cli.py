@@ -20,6 +20,10 @@ __all__ = ["UserError", "build_parser", "main"]
 # Modules that register subcommands, in help order.
 _COMMANDS: tuple[str, ...] = (
     "host.replay_cli",
+    "sim.cli",
+    "host.log_cli",
+    "host.commands_cli",
+    "host.analysis_cli",
 )
 
 

@@ -151,7 +151,7 @@ def param_values(p: Params) -> list[float]:
 
 
 def _native(p: Params, s: Stream) -> Outputs:
-    from sim import _native
+    from sim import _native  # type: ignore[attr-defined]  # compiled extension
 
     result: Outputs = _native.replay(param_values(p), s.t_us, s.theta, s.omega, s.fresh)
     return result

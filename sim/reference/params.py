@@ -123,7 +123,7 @@ PARAM_TABLE: tuple[ParamInfo, ...] = tuple(
     ParamInfo(
         f.name,
         "U8" if f.type in ("int", int) else "D",
-        float(f.default),
+        float(f.default),  # type: ignore[arg-type]  # every field has a default
         f.metadata["unit"],
         f.metadata["doc"],
     )
@@ -218,9 +218,10 @@ def set_param(p: Params, param_id: int, value: float) -> tuple[Params, ParamStat
     if info.kind == "U8":
         if not (value >= 0.0 and value <= 255.0) or float(int(value)) != value:
             return p, (ParamStatus.NOT_INTEGER if is_finite(value) else ParamStatus.NON_FINITE)
-        proposed = dataclasses.replace(p, **{info.name: int(value)})
+        update: dict[str, Any] = {info.name: int(value)}
     else:
-        proposed = dataclasses.replace(p, **{info.name: float(value)})
+        update = {info.name: float(value)}
+    proposed = dataclasses.replace(p, **update)
     status = validate(proposed)
     return (proposed, status) if status == ParamStatus.OK else (p, status)
 

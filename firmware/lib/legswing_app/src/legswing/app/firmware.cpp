@@ -1,0 +1,308 @@
+#include "legswing/app/firmware.hpp"
+
+#include "legswing/app/imu_map.hpp"
+
+namespace legswing {
+namespace app {
+
+namespace {
+
+// Copy a C string into a fixed wire string, truncating at cap.
+template <size_t N>
+uint8_t copy_str(char (&dst)[N], const char* src) {
+  size_t n = 0;
+  while (src != nullptr && src[n] != 0 && n < N) {
+    dst[n] = src[n];
+    ++n;
+  }
+  return static_cast<uint8_t>(n);
+}
+
+}  // namespace
+
+App::App(Imu& imu, Motor& motor, Link& host, Clock& clock, const AppConfig& config,
+         const BuildInfo& build)
+    : imu_(imu),
+      motor_(motor),
+      host_(host),
+      clock_(clock),
+      config_(config),
+      build_(build),
+      config_ok_(false),
+      params_(default_params()),
+      state_(),
+      out_(),
+      theta_(0.0),
+      omega_(0.0),
+      k_(0),
+      imu_fault_in_frame_(0),
+      tel_(),
+      seq_{},
+      counters_(),
+      reader_(),
+      raw_{},
+      enc_{} {}
+
+void App::begin() {
+  params_ = default_params();
+  core_reset(&state_, params_);
+  out_ = Output();
+  config_ok_ = config_valid(config_);
+  theta_ = 0.0;
+  omega_ = 0.0;
+  k_ = 0;
+  tel_ = proto::Telemetry();
+  for (uint32_t& s : seq_) s = 0;
+  counters_ = AppCounters();
+  reader_ = proto::FrameReader();
+}
+
+void App::log_command(uint8_t op, uint16_t id, double value, uint8_t status) {
+  if (status == 0) ++counters_.commands_applied;
+  // At most one command per tick, so the list (one slot per tick) never fills.
+  if (tel_.cmds_count >= proto::kTicksPerFrame) return;
+  proto::AppliedCommand& c = tel_.cmds[tel_.cmds_count++];
+  c.tick = k_;
+  c.op = op;
+  c.param_id = id;
+  c.value = value;
+  c.status = status;
+}
+
+// A trial starts only from a clean, valid state; then the core is reset so
+// that the trial replays from its start command alone (docs/protocol.md).
+uint8_t App::start_trial() {
+  if (!config_ok_) return kCmdInvalidParams;
+  if (state_.errors != 0 || !motor_.ready()) return kCmdFaulted;
+  if (state_.mode == kModeRunning) return kCmdRunning;
+  if (validate(params_) != kParamOk) return kCmdInvalidParams;
+  core_reset(&state_, params_);
+  return core_start(&state_, params_);
+}
+
+void App::handle_frame(uint32_t now_us) {
+  using namespace proto;
+  const FrameHeader& h = reader_.header();
+  const uint8_t* p = reader_.payload();
+  const size_t n = reader_.payload_len();
+  Nack nack = {h.seq, h.type, kNackReasonBadLength};
+  switch (h.type) {
+    case kMsgIdentify: {
+      Identify m;
+      if (!decode_payload(p, n, &m)) break;
+      Identity r = {};
+      r.req_seq = h.seq;
+      r.firmware_version_count = copy_str(r.firmware_version, build_.firmware_version);
+      r.build_flags_count = copy_str(r.build_flags, build_.build_flags);
+      r.protocol_version = kProtocolVersion;
+      r.param_count = kParamCount;
+      r.ticks_per_frame = kTicksPerFrame;
+      r.tick_us = kTickUs;
+      send(r, now_us);
+      return;
+    }
+    case kMsgGetParam: {
+      GetParam m;
+      if (!decode_payload(p, n, &m)) break;
+      ParamValue r = {h.seq, m.id, 0.0, kParamOk};
+      if (!get_param(params_, m.id, &r.value)) r.status = kParamUnknownId;
+      send(r, now_us);
+      return;
+    }
+    case kMsgSetParam: {
+      SetParam m;
+      if (!decode_payload(p, n, &m)) break;
+      const uint8_t status = core_set_param(state_, &params_, m.id, m.value);
+      log_command(kOpSetParam, m.id, m.value, status);
+      ParamValue r = {h.seq, m.id, 0.0, status};
+      get_param(params_, m.id, &r.value);  // unknown id leaves 0
+      send(r, now_us);
+      return;
+    }
+    case kMsgGetAllParams: {
+      GetAllParams m;
+      if (!decode_payload(p, n, &m)) break;
+      ParamAll r = {};
+      r.req_seq = h.seq;
+      r.values_count = static_cast<uint8_t>(kParamCount);
+      for (uint16_t i = 0; i < kParamCount; ++i) get_param(params_, i, &r.values[i]);
+      send(r, now_us);
+      return;
+    }
+    case kMsgStart:
+    case kMsgStop:
+    case kMsgEstop:
+    case kMsgClearFaults: {
+      // All four have empty payloads; decode one to check the length.
+      Start m;
+      if (!decode_payload(p, n, &m)) break;
+      uint8_t op = 0;
+      uint8_t status = kCmdOk;
+      if (h.type == kMsgStart) {
+        op = kOpStart;
+        status = start_trial();
+      } else if (h.type == kMsgStop) {
+        op = kOpStop;
+        core_stop(&state_);
+      } else if (h.type == kMsgEstop) {
+        op = kOpEstop;
+        core_estop(&state_);
+      } else {
+        op = kOpClearFaults;
+        core_clear_faults(&state_);
+      }
+      log_command(op, 0, 0.0, status);
+      send(Ack{h.seq, h.type, status}, now_us);
+      return;
+    }
+    case kMsgGetConfig: {
+      GetConfig m;
+      if (!decode_payload(p, n, &m)) break;
+      Config r = {h.seq,
+                  config_.theta_axis,
+                  config_.theta_sign,
+                  config_.theta_offset,
+                  config_.omega_axis,
+                  config_.omega_sign,
+                  config_.gear_ratio,
+                  config_.motor_sign,
+                  config_.motor_min,
+                  config_.motor_max,
+                  config_.motor_refresh_us,
+                  static_cast<uint8_t>(config_ok_ ? 1 : 0)};
+      send(r, now_us);
+      return;
+    }
+    default:
+      nack.reason = kNackReasonUnknownType;
+      break;
+  }
+  send(nack, now_us);
+}
+
+void App::poll_link(uint32_t now_us) {
+  for (int i = 0; i < kRxBytesPerTick; ++i) {
+    const int b = host_.read();
+    if (b < 0) return;
+    const proto::FrameStatus st = reader_.push(static_cast<uint8_t>(b));
+    if (st == proto::kFrameNone) continue;
+    if (st == proto::kFrameOk) {
+      ++counters_.rx_frames;
+      handle_frame(now_us);
+      return;  // one command per tick: the rest waits in the link's buffer
+    }
+    ++counters_.rx_errors;
+    if (st == proto::kFrameBadVersion) {
+      // Intact frame of another version: say so, change nothing.
+      const proto::Nack nack = {reader_.header().seq, reader_.header().type,
+                                proto::kNackReasonBadVersion};
+      send(nack, now_us);
+      return;
+    }
+  }
+}
+
+void App::send_telemetry(uint32_t now_us) {
+  proto::Telemetry& t = tel_;
+  t.theta_f = out_.theta_f;
+  t.omega_f = out_.omega_f;
+  for (int i = 0; i < 3; ++i) {
+    t.a[i] = out_.a[i];
+    t.b[i] = out_.b[i];
+    t.c[i] = out_.c[i];
+  }
+  t.u_cmd = out_.u_cmd;
+  t.u_applied = out_.u_applied;
+  t.mode = out_.mode;
+  t.errors = out_.errors;
+  t.app_flags = static_cast<uint8_t>((config_ok_ ? 0 : proto::kAppFlagConfigInvalid) |
+                                     (motor_.faulted() ? proto::kAppFlagMotorFault : 0) |
+                                     (imu_fault_in_frame_ ? proto::kAppFlagImuFault : 0));
+  t.motor_torque = motor_.last_sent_nm();
+  t.motor_cmds = motor_.commands_sent();
+  t.loop_max_us = counters_.loop_max_us;
+  t.loop_max_total_us = counters_.loop_max_total_us;
+  t.overruns = counters_.overruns;
+  t.imu_samples = counters_.imu_samples;
+  t.imu_errors = counters_.imu_errors;
+  t.rx_frames = counters_.rx_frames;
+  t.rx_errors = counters_.rx_errors;
+  t.tx_dropped = counters_.tx_dropped;
+  send(t, now_us);
+  ++counters_.telemetry_sent;
+  counters_.loop_max_us = 0;
+  t.cmds_count = 0;
+  t.decisions_count = 0;
+  imu_fault_in_frame_ = 0;
+}
+
+void App::tick(uint32_t missed) {
+  const uint32_t t0 = clock_.now_us();
+  counters_.overruns += missed;
+
+  // 1. At most one command, applied before this tick's step.
+  poll_link(t0);
+
+  // 2. IMU: a repeat tick passes the last sample again with fresh = false.
+  ImuReading reading;
+  const ImuStatus imu = imu_.read(t0, &reading);
+  bool fresh = false;
+  uint32_t hw = 0;
+  if (imu == kImuFresh) {
+    map_imu(config_, reading, &theta_, &omega_);
+    fresh = true;
+    ++counters_.imu_samples;
+  } else if (imu == kImuError) {
+    hw |= kErrImuBus;
+    ++counters_.imu_errors;
+    imu_fault_in_frame_ = 1;
+  }
+
+  // 3. Controller.
+  if (motor_.faulted()) hw |= kErrMotor;
+  const Input in = {t0, theta_, omega_, fresh, hw};
+  core_step(params_, &state_, in, &out_);
+
+  // 4. Torque: zero unless the core runs clean and the configuration is valid.
+  const bool on = config_ok_ && out_.errors == 0 && out_.mode == kModeRunning;
+  motor_.update(t0, on ? joint_to_motor(config_, out_.u_applied) : 0.0);
+
+  // 5. Log the tick exactly as the core saw it.
+  proto::TickRecord& r = tel_.ticks[k_];
+  r.t_us = t0;
+  r.theta = theta_;
+  r.omega = omega_;
+  r.fresh = fresh ? 1 : 0;
+  r.hw_faults = hw;
+  if ((out_.event != 0 || out_.acted != 0 || out_.adapted != 0) &&
+      tel_.decisions_count < proto::kTicksPerFrame) {
+    proto::Decision& d = tel_.decisions[tel_.decisions_count++];
+    d.tick = k_;
+    d.event = out_.event;
+    d.event_lag = out_.event_lag;
+    d.z = out_.z;
+    d.acted = out_.acted;
+    d.adapted = out_.adapted;
+    d.pred_error = out_.pred_error;
+    d.u_cmd = out_.u_cmd;
+    d.u_applied = out_.u_applied;
+    for (int i = 0; i < 3; ++i) {
+      d.a[i] = out_.a[i];
+      d.b[i] = out_.b[i];
+      d.c[i] = out_.c[i];
+    }
+  }
+  if (++k_ == proto::kTicksPerFrame) {
+    send_telemetry(t0);
+    k_ = 0;
+  }
+
+  // 6. Timing of this tick's work.
+  const uint32_t dt = static_cast<uint32_t>(clock_.now_us() - t0);
+  if (dt > counters_.loop_max_us) counters_.loop_max_us = dt;
+  if (dt > counters_.loop_max_total_us) counters_.loop_max_total_us = dt;
+  if (dt > proto::kTickUs) ++counters_.overruns;
+}
+
+}  // namespace app
+}  // namespace legswing

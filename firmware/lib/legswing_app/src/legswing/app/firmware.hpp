@@ -1,0 +1,106 @@
+// The firmware loop, portable: everything the Teensy runs except the four
+// hardware drivers (hal.hpp). main.cpp wires one static App to the Teensy
+// drivers; the twin (bindings/firmware.cpp) wires one to simulated ones.
+//
+// One tick (1 kHz, called from the main loop when the timer flag is set):
+//   1. link: read at most one command frame, execute it, reply
+//      (core commands are applied before this tick's core_step and logged)
+//   2. IMU: fresh sample, repeat or bus error -> core Input
+//   3. core_step (motor fault -> hw_faults)
+//   4. joint torque -> motor torque (gear ratio, sign, one-way limit) -> ODrive
+//   5. log the tick; every 5th tick send one Telemetry frame (200 Hz)
+//   6. loop timing: longest tick, overruns
+// Memory is static: every buffer is a fixed-size member of the App object.
+#pragma once
+
+#include <stdint.h>
+
+#include "legswing/app/config.hpp"
+#include "legswing/app/hal.hpp"
+#include "legswing/core.hpp"
+#include "legswing/proto/frame.hpp"
+#include "legswing/proto/messages.hpp"
+
+namespace legswing {
+namespace app {
+
+struct BuildInfo {
+  const char* firmware_version;  ///< e.g. "legswing 0.1.0"
+  const char* build_flags;       ///< the compiler flags, for the Identity reply
+};
+
+struct AppCounters {
+  uint32_t overruns;           ///< ticks longer than the period, plus missed timer ticks
+  uint32_t loop_max_us;        ///< longest tick since the last telemetry frame
+  uint32_t loop_max_total_us;  ///< longest tick since boot
+  uint32_t imu_samples;        ///< fresh IMU samples
+  uint32_t imu_errors;         ///< IMU bus errors
+  uint32_t rx_frames;          ///< command frames accepted (CRC ok, this version)
+  uint32_t rx_errors;          ///< frames rejected by COBS, CRC, size or version
+  uint32_t tx_dropped;         ///< frames the link had no room for
+  uint32_t telemetry_sent;     ///< telemetry frames written
+  uint32_t commands_applied;   ///< core commands that executed (status 0): start, stop,
+                               ///< estop, clear_faults, accepted set_param
+};
+
+class App {
+ public:
+  App(Imu& imu, Motor& motor, Link& host, Clock& clock, const AppConfig& config,
+      const BuildInfo& build);
+
+  // Power-on: default parameters, core_reset, configuration check.
+  void begin();
+
+  // One control tick. missed = timer periods that elapsed without a tick
+  // since the previous call (each counts as an overrun).
+  void tick(uint32_t missed);
+
+  const Params& params() const { return params_; }
+  const State& state() const { return state_; }
+  const Output& output() const { return out_; }
+  const AppCounters& counters() const { return counters_; }
+  bool config_ok() const { return config_ok_; }
+
+ private:
+  static constexpr int kRxBytesPerTick = 2 * static_cast<int>(proto::kMaxEncodedCommand);
+
+  void poll_link(uint32_t now_us);
+  void handle_frame(uint32_t now_us);
+  void log_command(uint8_t op, uint16_t id, double value, uint8_t status);
+  uint8_t start_trial();
+  void send_telemetry(uint32_t now_us);
+
+  template <typename T>
+  void send(const T& msg, uint32_t now_us) {
+    const size_t n = proto::encode_frame(msg, seq_[T::kStream]++, now_us, raw_, sizeof raw_,
+                                         enc_, sizeof enc_);
+    if (n == 0 || !host_.write(enc_, n)) ++counters_.tx_dropped;
+  }
+
+  Imu& imu_;
+  Motor& motor_;
+  Link& host_;
+  Clock& clock_;
+  AppConfig config_;
+  BuildInfo build_;
+  bool config_ok_;
+
+  Params params_;
+  State state_;
+  Output out_;
+
+  double theta_;  ///< last IMU sample, passed again on repeat ticks (rad)
+  double omega_;  ///< (rad/s)
+  uint8_t k_;     ///< index of the current tick within the telemetry frame
+  uint8_t imu_fault_in_frame_;
+  proto::Telemetry tel_;
+  uint32_t seq_[proto::kStreamCount];
+  AppCounters counters_;
+
+  proto::FrameReader reader_;
+  uint8_t raw_[proto::kMaxFrame];
+  uint8_t enc_[proto::kMaxEncodedFrame];
+};
+
+}  // namespace app
+}  // namespace legswing

@@ -1,0 +1,94 @@
+// The hardware behind the firmware loop: four small interfaces.
+//
+// The portable loop (firmware.hpp) only sees these. firmware/src/ holds the
+// Teensy implementations (BNO055 over I2C, USB serial, HardwareSerial,
+// micros()); bindings/firmware.cpp holds the simulated ones of the twin.
+// Every call is made from the main loop, never from an interrupt, and must
+// not block: a call that cannot complete now returns and is retried on a
+// later tick.
+#pragma once
+
+#include <stddef.h>
+#include <stdint.h>
+
+namespace legswing {
+namespace app {
+
+// One fused IMU sample in the sensor's own axes.
+struct ImuReading {
+  double euler[3];  ///< orientation angles (rad), BNO055 Euler x/y/z (heading, roll, pitch)
+  double gyro[3];   ///< angular rate about the sensor axes x/y/z (rad/s)
+};
+
+enum ImuStatus : uint8_t {
+  kImuNoSample = 0,  ///< no new sample is due this tick (the BNO055 fuses at 100 Hz)
+  kImuFresh = 1,     ///< *out holds a new sample
+  kImuError = 2,     ///< bus error (I2C NAK, timeout, short read); *out untouched
+};
+
+// Orientation sensor.
+// Called once per 1 kHz tick with the tick time. Returns kImuFresh about
+// every 10 ms, kImuNoSample in between; kImuError means the bus failed and
+// becomes the core's kErrImuBus (zero torque, latched). Units: rad and rad/s
+// (the BNO055's own registers are in 1/16 deg and 1/16 deg/s; the
+// implementation converts). Must return within ~0.5 ms (one 12-byte I2C
+// burst at 400 kHz takes ~0.35 ms).
+class Imu {
+ public:
+  virtual ImuStatus read(uint32_t now_us, ImuReading* out) = 0;
+
+ protected:
+  ~Imu() = default;
+};
+
+// A non-blocking byte stream: the USB link to the host, or the UART to the
+// ODrive.
+// read(): the next received byte 0..255, or -1 if none has arrived.
+// write(): queues all n bytes and returns true, or queues nothing and
+// returns false when there is not room for all of them now (the caller
+// counts a dropped frame or retries next tick) — a frame is never split.
+// A broken or unplugged link looks like: no bytes, and write() false or
+// bytes silently lost; the framing and the counters make that visible.
+class Link {
+ public:
+  virtual int read() = 0;
+  virtual bool write(const uint8_t* data, size_t n) = 0;
+
+ protected:
+  ~Link() = default;
+};
+
+// Motor driver (the ODrive in torque mode).
+// update(): called once per tick after the controller with the motor-shaft
+// torque wanted now (N*m, already limited; 0 = no torque). The driver sends
+// it when it changes and re-sends it at least every refresh period (which
+// feeds the driver's watchdog); it returns true if a torque command left
+// this tick.
+// faulted(): true while the driver reports an error, is not in closed-loop
+// control, or stopped answering; it becomes the core's kErrMotor.
+// ready(): true once the driver has confirmed closed-loop control with no
+// error; a trial does not start before.
+class Motor {
+ public:
+  virtual bool update(uint32_t now_us, double motor_nm) = 0;
+  virtual bool faulted() const = 0;
+  virtual bool ready() const = 0;
+  virtual double last_sent_nm() const = 0;  ///< torque in the last command sent (N*m)
+  virtual uint32_t commands_sent() const = 0;
+
+ protected:
+  ~Motor() = default;
+};
+
+// Microsecond clock, wrapping at 2^32 like micros(). Monotonic apart from the
+// wrap. Any context.
+class Clock {
+ public:
+  virtual uint32_t now_us() = 0;
+
+ protected:
+  ~Clock() = default;
+};
+
+}  // namespace app
+}  // namespace legswing

@@ -1,0 +1,343 @@
+"""A telemetry source for the host tests: the writer process behind a real pty.
+
+Two devices speak the wire protocol here:
+
+- ``RefDevice``: the Python reference core (sim.reference, exact) driven by
+  a synthetic 1 kHz sensor stream, framed with host.protocol's encoders and
+  answering commands the way docs/protocol.md specifies (one core command
+  per tick, logged as an AppliedCommand before that tick);
+- ``NativeDevice``: the firmware's own app compiled natively
+  (``sim._native.Firmware``), when that binding is built: real firmware bytes.
+
+Run as a script it is the writer process: it opens a pty (raw mode), points
+a stable symlink at the slave (like /dev/serial/by-id), prints ``READY``,
+streams frames at 200 Hz, answers commands, and writes a truth file (one
+JSON line per frame: seq, host time written, intact) for the tests to check
+what reached disk. Options inject corruption, truncation and a closed port.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import select
+import sys
+import time
+import tty
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from host import protocol as P  # noqa: E402
+from sim.reference import core as C  # noqa: E402
+from sim.reference.params import Params, get_param  # noqa: E402
+from sim.synthetic import swinging_stream  # noqa: E402
+
+_OPS = {P.Start.TYPE: P.Op.START, P.Stop.TYPE: P.Op.STOP, P.Estop.TYPE: P.Op.ESTOP,
+        P.ClearFaults.TYPE: P.Op.CLEAR_FAULTS, P.SetParam.TYPE: P.Op.SET_PARAM}
+
+
+class RefDevice:
+    """The firmware's host-facing behaviour around the Python reference core."""
+
+    def __init__(self, seed: int = 0, n_ticks: int = 400_000, amplitude: float = 0.8,
+                 period_s: float = 0.5, autostart: bool = True) -> None:
+        self.p = Params()
+        self.s = C.new_state(self.p)
+        self.stream = swinging_stream(n_ticks, seed=seed, amplitude=amplitude,
+                                      period_s=period_s, noise=0.002)
+        self.k = 0
+        self.seq = {P.Stream.TELEMETRY: 0, P.Stream.REPLY: 0}
+        self.queue: list[P.Message] = []  # core commands waiting for their tick
+        self.replies: list[bytes] = []
+        self.rx = P.FrameDecoder()
+        # A test fixture convenience: the trial starts on the first tick, as
+        # if a host had sent Start; logged as an applied op like any other.
+        self._autostart = autostart
+
+    def _reply(self, msg: P.Message) -> None:
+        seq = self.seq[P.Stream.REPLY]
+        self.seq[P.Stream.REPLY] = seq + 1
+        self.replies.append(P.encode_frame(msg, seq, self._now()))
+
+    def _now(self) -> int:
+        return (1000 * self.k) & 0xFFFFFFFF
+
+    def receive(self, data: bytes) -> None:
+        for msg in self.rx.feed(data):
+            if isinstance(msg, P.Identify):
+                self._reply(P.Identity(req_seq=msg.seq, firmware_version="refdevice 0",
+                                       build_flags="python reference",
+                                       protocol_version=P.PROTOCOL_VERSION,
+                                       param_count=len(P.PARAM_NAMES),
+                                       ticks_per_frame=P.TICKS_PER_FRAME, tick_us=P.TICK_US))
+            elif isinstance(msg, P.GetAllParams):
+                self._reply(P.ParamAll(req_seq=msg.seq, values=[
+                    get_param(self.p, i) for i in range(len(P.PARAM_NAMES))]))
+            elif isinstance(msg, P.GetConfig):
+                self._reply(P.Config(req_seq=msg.seq, theta_sign=1, omega_sign=1,
+                                     gear_ratio=7.0, motor_sign=1, motor_max=1.0,
+                                     motor_refresh_us=20000, config_ok=1))
+            elif isinstance(msg, P.GetParam):
+                ok = msg.id < len(P.PARAM_NAMES)
+                self._reply(P.ParamValue(req_seq=msg.seq, id=msg.id,
+                                         value=get_param(self.p, msg.id) if ok else 0.0,
+                                         status=0 if ok else P.ParamStatus.UNKNOWN_ID))
+            elif type(msg).TYPE in _OPS:
+                self.queue.append(msg)
+
+    def _apply(self, msg: P.Message, tick: int) -> P.AppliedCommand:
+        op = _OPS[type(msg).TYPE]
+        pid, value, status = 0, 0.0, 0
+        if isinstance(msg, P.SetParam):
+            pid, value = msg.id, msg.value
+            self.p, st = C.core_set_param(self.s, self.p, pid, value)
+            status = int(st)
+            self._reply(P.ParamValue(req_seq=msg.seq, id=pid,
+                                     value=get_param(self.p, pid) if pid < len(P.PARAM_NAMES)
+                                     else 0.0, status=status))
+        else:
+            if isinstance(msg, P.Start):
+                status = int(self._start())
+            elif isinstance(msg, P.Stop):
+                C.core_stop(self.s)
+            elif isinstance(msg, P.Estop):
+                C.core_estop(self.s)
+            else:
+                C.core_clear_faults(self.s)
+            self._reply(P.Ack(req_seq=msg.seq, req_type=type(msg).TYPE, status=status))
+        return P.AppliedCommand(tick=tick, op=int(op), param_id=pid, value=value, status=status)
+
+    def _start(self) -> int:
+        # docs/protocol.md: an accepted start is core_reset then core_start.
+        probe = C.core_start(_copy_state(self.s), self.p)
+        if probe != C.CommandStatus.OK:
+            return int(probe)
+        C.core_reset(self.s, self.p)
+        return int(C.core_start(self.s, self.p))
+
+    def frame(self) -> tuple[bytes, bytes]:
+        """(replies produced meanwhile, the next telemetry frame of 5 ticks)."""
+        ticks, cmds, decisions = [], [], []
+        out = C.Output()
+        for k in range(P.TICKS_PER_FRAME):
+            if self._autostart:
+                self._autostart = False
+                cmds.append(P.AppliedCommand(tick=k, op=int(P.Op.START), status=self._start()))
+            elif self.queue:
+                cmds.append(self._apply(self.queue.pop(0), k))
+            i = self.k % len(self.stream.t_us)
+            t = (1000 * (self.k + 1)) & 0xFFFFFFFF
+            th, om = float(self.stream.theta[i]), float(self.stream.omega[i])
+            fr = int(self.stream.fresh[i])
+            out = C.core_step(self.p, self.s, t, th, om, bool(fr), 0)
+            ticks.append(P.TickRecord(t_us=t, theta=th, omega=om, fresh=fr, hw_faults=0))
+            if out.event != 0 or out.acted or out.adapted:
+                decisions.append(P.Decision(
+                    tick=k, event=out.event, event_lag=out.event_lag, z=out.z, acted=out.acted,
+                    adapted=out.adapted, pred_error=out.pred_error, u_cmd=out.u_cmd,
+                    u_applied=out.u_applied, a=list(out.a), b=list(out.b), c=list(out.c)))
+            self.k += 1
+        msg = P.Telemetry(ticks=ticks, cmds=cmds, decisions=decisions, theta_f=out.theta_f,
+                          omega_f=out.omega_f, a=list(out.a), b=list(out.b), c=list(out.c),
+                          u_cmd=out.u_cmd, u_applied=out.u_applied, mode=int(out.mode),
+                          errors=int(out.errors), loop_max_us=50, imu_samples=self.k // 10)
+        seq = self.seq[P.Stream.TELEMETRY]
+        self.seq[P.Stream.TELEMETRY] = seq + 1
+        replies = b"".join(self.replies)
+        self.replies.clear()
+        return replies, P.encode_frame(msg, seq, ticks[-1].t_us)
+
+
+def _copy_state(s: C.State) -> C.State:
+    import copy
+
+    return copy.deepcopy(s)
+
+
+class NativeDevice:
+    """The firmware's app loop compiled natively (sim._native.Firmware): real bytes.
+
+    Fed a synthetic swing as 100 Hz IMU samples (theta, omega); a Start is
+    sent to it after 100 ticks, as a host would, so the stream has decisions.
+    """
+
+    def __init__(self, seed: int = 0, n_ticks: int = 400_000, amplitude: float = 0.8,
+                 period_s: float = 0.5, start_at: int = 100) -> None:
+        from sim import _native
+
+        self.fw = _native.Firmware()
+        self.stream = swinging_stream(n_ticks, seed=seed, amplitude=amplitude,
+                                      period_s=period_s, noise=0.002)
+        self.k = 0
+        self.rx = bytearray()
+        self.start_at = start_at
+
+    def receive(self, data: bytes) -> None:
+        self.rx += data
+
+    def frame(self) -> tuple[bytes, bytes]:
+        out = bytearray()
+        for _ in range(P.TICKS_PER_FRAME):
+            i = self.k % len(self.stream.t_us)
+            imu = ((float(self.stream.theta[i]), float(self.stream.omega[i]))
+                   if self.stream.fresh[i] else None)
+            if self.k == self.start_at:
+                self.rx += P.encode_frame(P.Start(), seq=0xFFFFFFF0)
+            rx, self.rx = bytes(self.rx), bytearray()
+            data, _torque, _line = self.fw.tick((1000 * (self.k + 1)) & 0xFFFFFFFF, imu=imu, rx=rx)
+            out += data
+            self.k += 1
+        return b"", bytes(out)
+
+
+def make_device(kind: str, seed: int) -> RefDevice | NativeDevice:
+    if kind == "ref":
+        return RefDevice(seed=seed)
+    if kind == "native":
+        return NativeDevice(seed=seed)
+    raise SystemExit(f"unknown device {kind!r}")
+
+
+class PtyEnd:
+    """The device side of a pty, with a stable symlink to the slave."""
+
+    def __init__(self, link: Path) -> None:
+        self.link = link
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)  # binary frames: no echo, no CR/LF translation
+        os.set_blocking(self.master, False)
+        tmp = link.with_name(link.name + ".new")
+        if tmp.is_symlink() or tmp.exists():
+            tmp.unlink()
+        tmp.symlink_to(os.ttyname(self.slave))
+        os.replace(tmp, link)
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                n = os.write(self.master, view)
+                view = view[n:]
+            except BlockingIOError:
+                select.select([], [self.master], [], 0.05)
+
+    def read(self) -> bytes:
+        try:
+            return os.read(self.master, 4096)
+        except (BlockingIOError, OSError):
+            return b""
+
+    def close(self) -> None:
+        os.close(self.master)
+        os.close(self.slave)
+
+
+def corrupt(data: bytes, rate: float, rng: random.Random) -> bytes:
+    """Replace about ``rate`` of the bytes by other random values."""
+    if rate <= 0.0:
+        return data
+    out = bytearray(data)
+    for i in range(len(out)):
+        if rng.random() < rate:
+            out[i] = (out[i] + rng.randrange(1, 256)) & 0xFF
+    return bytes(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--link", type=Path, required=True, help="symlink to create to the pty slave")
+    ap.add_argument("--truth", type=Path, required=True, help="JSON lines: one per frame written")
+    ap.add_argument("--frames", type=int, default=400)
+    ap.add_argument("--rate", type=float, default=200.0, help="frames per second")
+    ap.add_argument("--device", default="ref")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--corrupt", type=float, default=0.0, help="fraction of bytes corrupted")
+    ap.add_argument("--truncate", action="store_true", help="end in the middle of a frame")
+    ap.add_argument("--close-at", type=int, default=-1, help="close the pty after this frame")
+    ap.add_argument("--closed-s", type=float, default=0.5, help="how long the port stays away")
+    ap.add_argument("--wait-reader", type=float, default=10.0,
+                    help="seconds to wait for the first command (the logger's handshake)")
+    ap.add_argument("--linger", type=float, default=0.5, help="seconds to stay open at the end")
+    args = ap.parse_args(argv)
+
+    dev = make_device(args.device, args.seed)
+    rng = random.Random(args.seed)
+    end = PtyEnd(args.link)
+    print("READY", flush=True)
+    # Wait for the logger's handshake so the test's stream starts with it.
+    deadline = time.monotonic() + args.wait_reader
+    while time.monotonic() < deadline:
+        r, _, _ = select.select([end.master], [], [], 0.05)
+        if r:
+            dev.receive(end.read())
+            break
+    period = 1.0 / args.rate
+    t_next = time.monotonic()
+    prev_delim_ok = True
+    with args.truth.open("w") as truth:
+        for i in range(args.frames):
+            dev.receive(end.read())
+            replies, frame = dev.frame()
+            # Only telemetry is damaged: the handshake replies must get through
+            # for the logger to start at all (decode tests cover the rest).
+            sent = replies + corrupt(frame, args.corrupt, rng)
+            if args.truncate and i == args.frames - 1:
+                sent = sent[: len(sent) // 2]
+            tel = sent[len(replies):]
+            # The telemetry frame decodes iff its bytes and the delimiter
+            # before it (a reply's or the previous frame's) are untouched.
+            before_ok = (sent[len(replies) - 1] == 0) if replies else prev_delim_ok
+            intact = tel == frame and before_ok
+            prev_delim_ok = bool(sent) and sent[-1] == 0
+            now = time.monotonic()
+            if now < t_next:
+                time.sleep(t_next - now)
+            t_next += period
+            away = int(args.closed_s * args.rate)
+            closing = args.close_at >= 0
+            up = not (closing and args.close_at < i <= args.close_at + away)
+            if up:
+                end.write(sent)
+            if not up:
+                prev_delim_ok = True  # a reopened port starts a fresh stream
+            truth.write(json.dumps({"seq": i, "t": time.time(), "sent": up,
+                                    "intact": up and intact, "bytes": len(sent)}) + "\n")
+            truth.flush()
+            if closing and i == args.close_at:
+                end.close()  # the "cable" is pulled; frames keep being produced
+            if closing and i == args.close_at + away:
+                end = PtyEnd(args.link)  # and comes back as a new pty
+        time.sleep(args.linger)
+        dev.receive(end.read())
+    end.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+def capture(n_frames: int, *, seed: int = 1, commands: dict[int, list[P.Message]] | None = None,
+            device: RefDevice | NativeDevice | None = None) -> tuple[bytes, list[bytes]]:
+    """A byte stream as a logger would read it: handshake replies, then frames.
+
+    ``commands[i]`` are sent to the device before frame ``i``. Returns the
+    whole stream and the telemetry frames alone (each with its delimiter).
+    """
+    dev = device if device is not None else RefDevice(seed=seed)
+    hello = [P.GetConfig(), P.Identify(), P.GetAllParams()]
+    dev.receive(b"".join(P.encode_frame(m, seq=100 + k) for k, m in enumerate(hello)))
+    out = bytearray()
+    frames: list[bytes] = []
+    for i in range(n_frames):
+        for k, m in enumerate((commands or {}).get(i, [])):
+            dev.receive(P.encode_frame(m, seq=1000 * i + k))
+        replies, frame = dev.frame()
+        out += replies + frame
+        frames.append(frame)
+    return bytes(out), frames

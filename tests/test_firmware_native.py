@@ -1,0 +1,139 @@
+"""The firmware minus its Teensy drivers, built natively and for the Cortex-M7.
+
+- every source under firmware/lib/ (core, protocol, app) compiles with g++ and
+  with arm-none-eabi-g++ for the Teensy 4.1's Cortex-M7, warnings as errors,
+  no exceptions, no RTTI, with platformio.ini's [legswing] flags;
+- the Cortex-M7 objects reference no heap, exception or libm symbol;
+- the C++ tests in firmware/test/ (also `pio test -e native` with Unity) run
+  under AddressSanitizer + UndefinedBehaviorSanitizer;
+- the command parser and frame decoder fuzz run finds no crash.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from host.pio_config import flags
+
+ROOT = Path(__file__).resolve().parent.parent
+LIB = ROOT / "firmware" / "lib"
+SOURCES = sorted(LIB.glob("*/src/**/*.cpp"))
+INCLUDES = [f"-I{d}" for d in sorted(LIB.glob("*/src"))]
+CORE_FLAGS = flags(ROOT / "platformio.ini", "legswing", "core_flags")
+STRICT = ["-fno-exceptions", "-fno-rtti", "-Werror"]
+# Teensy 4.1 (i.MX RT1062, Cortex-M7 with the double-precision FPv5-D16): the
+# flags PlatformIO's teensy platform passes for board = teensy41.
+TEENSY = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
+SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
+FUZZ_ITERATIONS = 200_000
+IN_CI = os.environ.get("CI", "").lower() == "true"
+
+
+def _tool(name: str) -> str:
+    path = shutil.which(name)
+    if path is None:
+        if IN_CI:
+            pytest.fail(f"{name} not installed (CI installs it)")
+        pytest.skip(f"{name} not installed")
+    return path
+
+
+def _compile_all(cxx: str, extra: list[str], out: Path) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+
+    def one(src: Path) -> Path:
+        obj = out / (src.relative_to(LIB).as_posix().replace("/", "_") + ".o")
+        cmd = [cxx, *CORE_FLAGS, *STRICT, *extra, *INCLUDES, "-c", str(src), "-o", str(obj)]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0, f"{' '.join(cmd)}\n{r.stderr}"
+        return obj
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        return list(pool.map(one, SOURCES))
+
+
+def test_flags_come_from_platformio_ini():
+    assert "-ffp-contract=off" in CORE_FLAGS  # platformio.ini [legswing] fp_flags
+    assert not any("fast-math" in f and f != "-fno-fast-math" for f in CORE_FLAGS)
+    assert len(SOURCES) >= 10 and any("legswing_app" in str(s) for s in SOURCES)
+
+
+def test_builds_natively_with_gxx(tmp_path):
+    objs = _compile_all(_tool("g++"), ["-O2"], tmp_path)
+    assert len(objs) == len(SOURCES)
+
+
+def test_builds_for_cortex_m7_without_heap_or_exceptions(tmp_path):
+    cxx = _tool("arm-none-eabi-g++")
+    objs = _compile_all(cxx, [*TEENSY, "-O2"], tmp_path)
+    nm = shutil.which("arm-none-eabi-nm") or _tool("arm-none-eabi-nm")
+    undefined: set[str] = set()
+    for obj in objs:
+        r = subprocess.run([nm, "-u", "-C", str(obj)], capture_output=True, text=True, check=True)
+        undefined |= {line.split()[-1] for line in r.stdout.splitlines() if line.strip()}
+    banned = re.compile(r"^(malloc|free|calloc|realloc|operator new|operator delete|"
+                        r"__cxa_throw|__cxa_allocate_exception|sin|cos|sqrt|exp|log|pow|"
+                        r"atan2|printf|sprintf|snprintf)")
+    assert sorted(s for s in undefined if banned.match(s)) == []
+    size = shutil.which("arm-none-eabi-size")
+    if size:
+        r = subprocess.run([size, "-t", *map(str, objs)], capture_output=True, text=True)
+        total = r.stdout.strip().splitlines()[-1].split()
+        print(f"\ncortex-m7 objects: text {total[0]} B, data {total[1]} B, bss {total[2]} B")
+
+
+@pytest.fixture(scope="module")
+def sanitized_objects(tmp_path_factory) -> list[Path]:
+    return _compile_all(_tool("g++"), SANITIZE, tmp_path_factory.mktemp("asan"))
+
+
+def _link_test(name: str, objs: list[Path], out: Path) -> Path:
+    exe = out / name
+    src = ROOT / "firmware" / "test" / name / "test_main.cpp"
+    cmd = [_tool("g++"), *CORE_FLAGS, *STRICT, *SANITIZE, *INCLUDES, str(src), *map(str, objs),
+           "-o", str(exe)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+@pytest.mark.parametrize("name", ["test_proto", "test_app"])
+def test_native_cpp_tests_pass(name, sanitized_objects, tmp_path):
+    exe = _link_test(name, sanitized_objects, tmp_path)
+    r = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert re.search(r"checks: \d+ failures: 0", r.stdout)
+
+
+def test_fuzz_command_parser_and_frame_decoder(sanitized_objects, tmp_path):
+    exe = _link_test("test_fuzz", sanitized_objects, tmp_path)
+    r = subprocess.run([str(exe), str(FUZZ_ITERATIONS), "12345"], capture_output=True,
+                       text=True, timeout=300)
+    print("\n" + r.stdout)
+    assert r.returncode == 0, r.stdout + r.stderr  # a crash or sanitizer report fails here
+    m = re.search(r"fuzz: command inputs (\d+)", r.stdout)
+    assert m and int(m.group(1)) == FUZZ_ITERATIONS
+    assert "fuzz: crashes 0" in r.stdout and "failures: 0" in r.stdout
+
+
+def test_identity_build_flags_match_platformio_ini():
+    # main.cpp's kBuildFlags string (sent in the Identity reply) must say what
+    # [env:teensy41] really compiles with, plus the Cortex-M7 flags above.
+    text = (ROOT / "firmware" / "src" / "main.cpp").read_text()
+    m = re.search(r"kBuildFlags =\s*((?:\"[^\"]*\"\s*)+);", text)
+    assert m, "kBuildFlags not found in main.cpp"
+    reported = "".join(re.findall(r"\"([^\"]*)\"", m.group(1))).split()
+    assert reported == flags(ROOT / "platformio.ini", "env:teensy41") + TEENSY
+
+
+def test_teensy_sources_use_no_heap():
+    for src in (ROOT / "firmware" / "src").glob("*.[ch]pp"):
+        code = re.sub(r"//.*", "", src.read_text())
+        assert not re.search(r"\bnew\b|\bmalloc\s*\(|\bString\b", code), src.name

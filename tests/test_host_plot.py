@@ -1,0 +1,61 @@
+"""`legswing plot`: Fig. 7-8 of the paper from logged runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from host.cli import main
+from host.plot import FIG7_NAME, FIG8_NAME, plot_runs, swings_of
+from host.recorder import Recorder
+from host.runfolder import create_run_dir
+from host.runread import read_run
+from tests.host_device import NativeDevice, RefDevice, capture
+
+
+def _run(tmp: Path, device: RefDevice | NativeDevice, n: int = 600) -> Path:
+    stream, _ = capture(n, device=device)
+    run = create_run_dir(tmp)
+    rec = Recorder(run, source="test", host_clock=False)
+    rec.feed(stream, None)
+    rec.close("test")
+    return run
+
+
+def test_swing_series_come_from_the_logged_events(tmp_path: Path) -> None:
+    run = read_run(_run(tmp_path, RefDevice(seed=2)))
+    s = swings_of(run)
+    z0 = run.sidecar["params"]["z0"]
+    ev = run.array("event")
+    z = run.array("z")
+    # error in % at every rising crossing (paper Fig. 7a: (z - z0)/z0)
+    expect = 100.0 * (z[ev == 1] - z0) / z0
+    assert np.array_equal(s.error_up, expect) and len(expect) >= 4
+    assert len(s.error_down) == 0  # 1Mo-1Me-1Ad measures once per swing
+    acted = run.array("acted") == 1
+    assert np.array_equal(s.torque, run.array("u_applied")[acted])
+    assert s.torque_x[0] == 0.0  # the start kick is swing 0
+    assert np.all(np.diff(s.time_s) >= 0) and set(s.estimates) == {"a1", "b1"}
+
+
+def test_pngs_for_one_run_and_for_several(tmp_path: Path, capsys) -> None:
+    runs = [_run(tmp_path / f"r{i}", NativeDevice(seed=i)) for i in range(3)]
+    one = plot_runs(runs[:1])
+    assert [p.name for p in one] == [FIG7_NAME, FIG8_NAME]
+    for p in one:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+    out = tmp_path / "figs"
+    assert main(["plot", *map(str, runs), "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(["3runs_" + FIG7_NAME, "3runs_" + FIG8_NAME])
+    assert str(out) in capsys.readouterr().out
+
+
+def test_plot_of_a_non_run_is_one_line(tmp_path: Path, capsys) -> None:
+    assert main(["plot", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "not a run folder" in err and "Traceback" not in err
+    with pytest.raises(SystemExit):
+        main(["plot"])  # argparse: RUN is required

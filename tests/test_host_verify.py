@@ -1,0 +1,98 @@
+"""`legswing verify`: a logged run replayed through the reference, bit for bit."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+from host import protocol as P
+from host.cli import main
+from host.recorder import Recorder
+from host.runfolder import CSV_NAME, create_run_dir
+from host.verify import verify_run
+from tests.host_device import capture
+
+LAMBDA_A = P.param_id("lambda_a")
+
+# A session: set while running (rejected: busy), stop, set (accepted), start,
+# e-stop, start while faulted (rejected), clear, start again.
+SESSION: dict[int, list[P.Message]] = {
+    10: [P.SetParam(id=LAMBDA_A, value=0.5)],
+    50: [P.Stop()],
+    55: [P.SetParam(id=LAMBDA_A, value=0.5), P.SetParam(id=LAMBDA_A, value=7.0)],
+    60: [P.Start()],
+    150: [P.Estop()],
+    155: [P.Start()],
+    160: [P.ClearFaults(), P.Start()],
+}
+
+
+def _record(stream: bytes, tmp: Path) -> Path:
+    run = create_run_dir(tmp)
+    rec = Recorder(run, source="test", host_clock=False)
+    rec.feed(stream, None)
+    rec.close("test")
+    return run
+
+
+def test_a_whole_session_verifies_bit_for_bit(tmp_path: Path) -> None:
+    stream, frames = capture(400, commands=SESSION)
+    res = verify_run(_record(stream, tmp_path))
+    assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""
+    assert res.verified_ticks == 5 * len(frames) and res.skipped_ticks == 0
+    assert res.ops == 10  # autostart + the nine commands above, each logged before its tick
+    assert res.decisions > 5 and res.compared_values > 10 * res.decisions
+    assert res.ok
+
+
+def _tamper(run: Path, column: str, pick: int = 0) -> int:
+    """Flip the lowest mantissa bit of the pick-th filled cell of ``column``."""
+    path = run / CSV_NAME
+    lines = path.read_text().splitlines()
+    col = lines[0].split(",").index(column)
+    seen = -1
+    for i, line in enumerate(lines[1:], start=1):
+        cells = line.split(",")
+        if cells[col] and float(cells[col]) != 0.0:
+            seen += 1
+            if seen == pick:
+                (bits,) = struct.unpack("<Q", struct.pack("<d", float(cells[col])))
+                cells[col] = repr(struct.unpack("<d", struct.pack("<Q", bits ^ 1))[0])
+                lines[i] = ",".join(cells)
+                path.write_text("\n".join(lines) + "\n")
+                return i - 1
+    raise AssertionError(f"no {column} cell to tamper with")
+
+
+def test_one_flipped_bit_is_the_first_difference(tmp_path: Path, capsys) -> None:
+    stream, _ = capture(200, commands=SESSION)
+    for column, pick in (("z", 2), ("b1", 30), ("u_applied", 1), ("theta_f", 5)):
+        run = _record(stream, tmp_path / column)
+        row = _tamper(run, column, pick)
+        res = verify_run(run)
+        assert res.mismatch is not None
+        assert (res.mismatch.row, res.mismatch.field) == (row, column)
+        assert res.mismatch.logged != res.mismatch.reference
+    # through the command line: exit 1 and the tick named
+    assert main(["verify", str(run)]) == 1
+    assert "first difference at row" in capsys.readouterr().out
+
+
+def test_lost_frames_skip_to_the_next_start(tmp_path: Path) -> None:
+    _, frames = capture(300, commands=SESSION)
+    # frames 100..102 never arrive: the state after them is unknown
+    stream = b"".join(frames[:100] + frames[103:])
+    res = verify_run(_record(stream, tmp_path))
+    assert res.mismatch is None
+    assert any("gap after seq 99" in n for n in res.notes)
+    # from frame 103 to the accepted start at frame 160 (tick 1: after clear)
+    assert res.skipped_ticks == 5 * (160 - 103) + 1
+    assert res.verified_ticks == 5 * (len(frames) - 3) - res.skipped_ticks
+
+
+def test_a_run_without_boot_or_start_is_not_a_pass(tmp_path: Path, capsys) -> None:
+    _, frames = capture(40)
+    res = verify_run(_record(b"".join(frames[5:]), tmp_path))
+    assert res.verified_ticks == 0 and not res.ok
+    assert main(["verify", str(res.run)]) == 1
+    assert "no tick could be replayed" in capsys.readouterr().out

@@ -1,0 +1,123 @@
+"""One schema, two halves: the generated files are current and C++ agrees with Python."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from host import protocol as p
+from sim import _native
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_generated_files_are_up_to_date():
+    # tools/gen_protocol.py --check regenerates in memory and compares
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_protocol.py"), "--check"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+
+
+def test_param_ids_match_the_core_table():
+    # the core's LEGSWING_PARAMS table, via the binding, is authoritative
+    table = _native.param_table()
+    assert [(row[0], row[1]) for row in table] == list(p.PARAMS)
+    assert len(p.PARAM_NAMES) == _native.PARAM_COUNT
+
+
+def test_error_bits_match_the_reference_names():
+    from sim.reference.errors import ErrorBit as RefErrorBit
+
+    assert sorted(int(b) for b in RefErrorBit) == sorted(int(b) for b in p.ErrorBit)
+
+
+@given(st.binary(max_size=600))
+@settings(max_examples=200, deadline=None)
+def test_crc_and_cobs_agree_with_cpp(data):
+    assert _native.proto_crc16(data) == p.crc16(data)
+    enc = p.cobs_encode(data)
+    assert _native.proto_cobs_encode(data) == enc
+    assert _native.proto_cobs_decode(enc) == data
+
+
+@given(st.binary(max_size=80))
+@settings(max_examples=300, deadline=None)
+def test_cobs_decoders_agree_on_garbage(data):
+    data = data.replace(b"\x00", b"\x01")
+    try:
+        want: bytes | None = p.cobs_decode(data)
+    except p.CobsError:
+        want = None
+    assert _native.proto_cobs_decode(data) == want
+
+
+_f64 = st.floats(allow_nan=True, allow_infinity=True, width=64)
+_u8 = st.integers(0, 255)
+_u32 = st.integers(0, 2**32 - 1)
+
+
+def _ticks() -> st.SearchStrategy[list[p.TickRecord]]:
+    rec = st.builds(p.TickRecord, t_us=_u32, theta=_f64, omega=_f64, fresh=_u8, hw_faults=_u32)
+    return st.lists(rec, min_size=p.TICKS_PER_FRAME, max_size=p.TICKS_PER_FRAME)
+
+
+_decision = st.builds(
+    p.Decision, tick=_u8, event=st.integers(-128, 127), event_lag=_f64, z=_f64, acted=_u8,
+    adapted=_u8, pred_error=_f64, u_cmd=_f64, u_applied=_f64,
+    a=st.lists(_f64, min_size=3, max_size=3), b=st.lists(_f64, min_size=3, max_size=3),
+    c=st.lists(_f64, min_size=3, max_size=3))
+_cmd = st.builds(p.AppliedCommand, tick=_u8, op=_u8, param_id=st.integers(0, 65535),
+                 value=_f64, status=_u8)
+_telemetry = st.builds(
+    p.Telemetry, ticks=_ticks(), cmds=st.lists(_cmd, max_size=5),
+    decisions=st.lists(_decision, max_size=5), theta_f=_f64, errors=_u32, overruns=_u32,
+    a=st.lists(_f64, min_size=3, max_size=3), u_applied=_f64, mode=_u8)
+_messages = st.one_of(
+    _telemetry,
+    st.builds(p.Identity, req_seq=_u32, firmware_version=st.text("abc .0123", max_size=32),
+              build_flags=st.text("-Oabcf=", max_size=160), protocol_version=_u8),
+    st.builds(p.ParamValue, req_seq=_u32, id=st.integers(0, 65535), value=_f64, status=_u8),
+    st.builds(p.ParamAll, req_seq=_u32, values=st.lists(_f64, max_size=64)),
+    st.builds(p.Ack, req_seq=_u32, req_type=_u8, status=_u8),
+    st.builds(p.Nack, req_seq=_u32, req_type=_u8, reason=_u8),
+    st.builds(p.Config, req_seq=_u32, theta_sign=st.integers(-128, 127), gear_ratio=_f64),
+    st.builds(p.SetParam, id=st.integers(0, 65535), value=_f64),
+    st.builds(p.GetParam, id=st.integers(0, 65535)),
+    st.sampled_from([p.Identify(), p.GetAllParams(), p.Start(), p.Stop(), p.Estop(),
+                     p.ClearFaults(), p.GetConfig()]),
+)
+
+
+@given(_messages, _u32, _u32)
+@settings(max_examples=400, deadline=None)
+def test_cpp_decodes_and_reencodes_every_python_frame(msg, seq, t_us):
+    # Python encodes; the generated C++ decoder reads it into its struct and
+    # the C++ encoder writes it again: same bytes, so both read the schema alike.
+    frame = p.encode_frame(msg, seq=seq, t_us=t_us)
+    status, again = _native.proto_reencode(frame[:-1])
+    assert status == 0
+    assert again == frame
+
+
+def test_cpp_rejects_what_python_rejects():
+    raw = bytearray(p.cobs_decode(p.encode_frame(p.SetParam(id=1, value=2.0), seq=3)[:-1]))
+    raw[12] ^= 0x01  # one payload bit, CRC left as it was
+    with_bad_crc = p.cobs_encode(bytes(raw))
+    assert _native.proto_reencode(with_bad_crc)[0] == 4  # kFrameCrcError (frame.hpp)
+    dec = p.FrameDecoder()
+    dec.feed(b"\x00" + with_bad_crc + b"\x00")
+    assert dec.stats.crc_errors == 1
+    raw = bytearray(p.cobs_decode(p.encode_frame(p.GetParam(id=1))[:-1]))
+    raw[1] = 0x7E  # unknown type, CRC fixed up
+    raw[-2:] = p.crc16(bytes(raw[:-2])).to_bytes(2, "little")
+    assert _native.proto_reencode(p.cobs_encode(bytes(raw)))[0] == 7  # unknown (binding)
+
+
+def test_annotated_frames_in_docs_are_current():
+    r = subprocess.run([sys.executable, str(ROOT / "tools" / "annotate_frame.py"), "--check"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
