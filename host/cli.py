@@ -19,6 +19,7 @@ __all__ = ["UserError", "build_parser", "main"]
 
 # Modules that register subcommands, in help order.
 _COMMANDS: tuple[str, ...] = (
+    "host.twin_cli",
     "host.replay_cli",
     "sim.cli",
     "host.log_cli",

@@ -34,6 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    f"(default {HANDSHAKE_TIMEOUT_S:g})")
     p.add_argument("--status-every", type=float,
                    help="seconds between status lines (default 0.5 on a terminal, else 5)")
+    p.add_argument("--no-host-time", dest="host_time", action="store_false",
+                   help="leave the host_s column empty (for simulated-time sources: the twin)")
     p.set_defaults(func=_log_main)
 
     d = subparsers.add_parser(
@@ -67,7 +69,7 @@ def _log_main(args: argparse.Namespace) -> int:
         summary = log(args.port, args.out, raw=args.raw, baudrate=args.baud,
                       duration=args.duration, status=sys.stderr,
                       status_every=args.status_every,
-                      handshake_timeout=args.handshake_timeout)
+                      handshake_timeout=args.handshake_timeout, host_time=args.host_time)
     except (PortError, LoggerError, RelayBusyError, RunFolderError) as exc:
         raise UserError(str(exc)) from None
     print(format_log_summary(summary))

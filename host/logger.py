@@ -143,8 +143,15 @@ def log(
     status_every: float | None = None,
     handshake_timeout: float = HANDSHAKE_TIMEOUT_S,
     stop: threading.Event | None = None,
+    host_time: bool = True,
 ) -> LogSummary:
-    """Record ``port`` into a new run folder under ``out`` until stopped."""
+    """Record ``port`` into a new run folder under ``out`` until stopped.
+
+    ``host_time=False`` leaves the ``host_s`` column empty: for a source whose
+    clock is simulated (the twin at ``--speed max``) the arrival time says
+    nothing about the device, and without it the same input gives the same
+    ``ticks.csv`` byte for byte.
+    """
     link = Link(port, baudrate)
     link.open()
     try:
@@ -161,7 +168,8 @@ def log(
             rec.reply_listeners.append(relay.broadcast)
             t0 = time.monotonic()
             rec.feed(hs.pending, 0.0)
-            reason = _record(link, relay, rec, seqs, t0, duration, status, status_every, stop)
+            reason = _record(link, relay, rec, seqs, t0, duration, status, status_every, stop,
+                             host_time)
             rec.sidecar["gaps"] = _gaps_json(link, rec)
             rec.close(reason)
             return _summary(rec, reason, time.monotonic() - t0, link)
@@ -172,7 +180,7 @@ def log(
 
 def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0: float,
             duration: float | None, status: TextIO | None, status_every: float | None,
-            stop: threading.Event | None) -> str:
+            stop: threading.Event | None, host_time: bool = True) -> str:
     tty = status is not None and status.isatty()
     every = status_every if status_every is not None else (0.5 if tty else 5.0)
     meter = RateMeter()
@@ -190,7 +198,7 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             was_up = link.up
             data = link.read()
             now = time.monotonic()
-            rec.feed(data, now - t0)
+            rec.feed(data, now - t0 if host_time else None)
             for frame in relay.poll():
                 link.write(frame)
             if len(link.gaps) != gaps_seen or (link.up and not was_up):

@@ -45,13 +45,14 @@ class Swings:
 
     label: str
     adaptive: bool
-    error_up: FloatArray  # % at the k-th rising crossing, k = 1, 2, ...
+    error_up: FloatArray  # % at swing first_swing, first_swing + 1, ... (rising crossings)
     error_down: FloatArray  # % at the k-th falling crossing (2Mo variants)
     torque: FloatArray  # u_applied of the k-th pulse (index 0 = start kick)
     torque_x: FloatArray  # swing number of each pulse
     time_s: FloatArray  # device time of each estimate sample
     estimates: dict[str, FloatArray]  # a1, b1, ... over time_s
     initial: dict[str, float]
+    first_swing: int = 1  # 0 when the trial's start event (the kick at the bottom) is logged
 
 
 def _device_time_s(t_us: Sequence[int | float | None]) -> FloatArray:
@@ -78,6 +79,14 @@ def swings_of(run: Run) -> Swings:
     acted = run.array("acted")
     u = run.array("u_applied")
     up = (event == 1) & ~np.isnan(z)
+    # A trial started at the bottom measures z at its start (a decision row
+    # with a pulse but no crossing): that is the error of swing 0.
+    start = np.flatnonzero((acted == 1) & (event == 0) & ~np.isnan(z))
+    first_rise = np.flatnonzero(up)
+    first_swing = 1
+    if len(start) and (not len(first_rise) or start[0] < first_rise[0]):
+        up[start[0]] = True
+        first_swing = 0
     # 1Mo measures once per swing (instant i); its falling crossings are
     # detected but unused, so they are not its errors.
     down = (event == -1) & ~np.isnan(z) & (variant != 0)
@@ -95,7 +104,7 @@ def swings_of(run: Run) -> Swings:
     label = f"{VARIANT_NAMES[variant] if 0 <= variant < 3 else variant}" + (
         "" if adaptive else " non-adaptive")
     return Swings(label, adaptive, error[up], error[down], u[pulses], torque_x.astype(float),
-                  t[have], estimates, initial)
+                  t[have], estimates, initial, first_swing)
 
 
 def _mean_sd(series: Sequence[FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -144,7 +153,8 @@ def plot_runs(runs: Sequence[Path], out: Path | None = None) -> list[Path]:
     fig, (ax_e, ax_u) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for (label, adaptive), members in groups.items():
         n_up = max(len(m.error_up) for m in members)
-        _draw_band(ax_e, np.arange(1, n_up + 1, dtype=float), [m.error_up for m in members],
+        first = min(m.first_swing for m in members)
+        _draw_band(ax_e, np.arange(first, first + n_up, dtype=float), [m.error_up for m in members],
                    label, adaptive, several)
         if any(len(m.error_down) for m in members):
             n_dn = max(len(m.error_down) for m in members)

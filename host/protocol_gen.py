@@ -39,6 +39,7 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ('lambda_a', 'D'),
     ('lambda_b', 'D'),
     ('lambda_c', 'D'),
+    ('c_scale', 'D'),
     ('a1', 'D'),
     ('b1', 'D'),
     ('c1', 'D'),

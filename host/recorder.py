@@ -126,6 +126,7 @@ class Recorder:
                 self.seq_gaps += 1
                 self.dropped += missing
         self._last_seq = msg.seq
+        self._track_param_ops(msg)
         rows = telemetry_rows(msg, host_s)
         self.csv.write_rows(rows)
         st = self.status
@@ -139,6 +140,26 @@ class Recorder:
             if d.event != 0 and self._z0:
                 st.last_error_pct = 100.0 * (d.z - self._z0) / self._z0
 
+    def _track_param_ops(self, msg: P.Telemetry) -> None:
+        """Keep sidecar "params" the set in force: accepted set_param ops update it."""
+        params = self.sidecar["params"]
+        if params is None:
+            return
+        changed = False
+        for c in msg.cmds:
+            if c.op == P.Op.SET_PARAM and c.status == 0:
+                name = P.param_name(c.param_id)
+                params[name] = int(c.value) if name in _U8_PARAMS else c.value
+                changed = True
+        if changed:
+            self._set_in_force(params)
+
+    def _set_in_force(self, values: dict[str, float | int]) -> None:
+        self.sidecar["params"] = values
+        z0 = values.get("z0")
+        self._z0 = float(z0) if z0 is not None else None
+        self._variant = int(values.get("variant", 0))
+
     def _reply(self, msg: P.Message) -> None:
         if isinstance(msg, P.Identity):
             ident = _fields(msg)
@@ -149,11 +170,7 @@ class Recorder:
             values = param_values(msg.values)
             snap = {"row": self.csv.rows, "after_seq": self._last_seq, "values": values}
             self.sidecar["param_snapshots"].append(snap)
-            if self.sidecar["params"] is None:
-                self.sidecar["params"] = values
-            z0 = values.get("z0")
-            self._z0 = float(z0) if z0 is not None else None
-            self._variant = int(values.get("variant", 0))
+            self._set_in_force(dict(values))
         for listener in list(self.reply_listeners):
             listener(msg)
 

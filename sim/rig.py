@@ -28,10 +28,11 @@ RIG_MASSES = (0.3, 0.5)  # kg, paper Sec. 4.3
 RIG_SEEDS = (0, 1, 2, 3, 4)  # five trials per mass, paper Sec. 4.3
 FILTER_ALPHA = 0.5  # exponential filter gain at 100 Hz, assumed (paper ref. [39] gives none)
 # Learning rate of the affine offset on the rig. The paper re-tuned lambda_a,
-# lambda_b for hardware; likewise the simulation default 1.5 is too eager
+# lambda_b for hardware; likewise the simulation's offset step is too eager
 # for a noisy rig whose b is above its bounds (docs/simulation.md measures
 # 0.2, 0.5, 1.5): 0.5 is the rig's value.
 RIG_LAMBDA_C = 0.5
+RIG_C_SCALE = 1.0  # the rig's tuning (docs/simulation.md) uses the unscaled offset
 
 
 def rig_params(motor: MotorConfig, base: Params | None = None) -> Params:
@@ -44,7 +45,7 @@ def rig_params(motor: MotorConfig, base: Params | None = None) -> Params:
         perf=Perf.OMEGA,
         z0=3.14,
         a1=0.7, b1=0.1546, a1_lo=0.7, a1_hi=1.0, b1_lo=0.15, b1_hi=0.3,
-        lambda_a=0.2, lambda_b=0.8, lambda_c=RIG_LAMBDA_C,
+        lambda_a=0.2, lambda_b=0.8, lambda_c=RIG_LAMBDA_C, c_scale=RIG_C_SCALE,
         u_min=0.0, u_max=limit, torque_limit=limit,  # the cable only pulls
         alpha_theta=FILTER_ALPHA, alpha_omega=FILTER_ALPHA,
     )

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from host import commands as K
+from host import protocol as P
 from host.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,7 +54,7 @@ def test_commands_show_the_firmware_reply(device: str, capsys) -> None:
     assert "unknown parameter 'nope'" in capsys.readouterr().err
     assert main(["params", "get", "--port", device]) == 0
     listing = capsys.readouterr().out
-    assert "lambda_a = 0.2" in listing and listing.count("\n") == 49  # every id of the table
+    assert "lambda_a = 0.2" in listing and listing.count("\n") == len(P.PARAM_NAMES)  # every id
 
 
 def test_trial_commands_and_the_latched_estop(device: str, capsys) -> None:

@@ -32,6 +32,9 @@ def test_swing_series_come_from_the_logged_events(tmp_path: Path) -> None:
     z = run.array("z")
     # error in % at every rising crossing (paper Fig. 7a: (z - z0)/z0)
     expect = 100.0 * (z[ev == 1] - z0) / z0
+    if s.first_swing == 0:  # the start event's z is swing 0
+        start = np.flatnonzero((run.array("acted") == 1) & (ev == 0))[0]
+        expect = np.concatenate(([100.0 * (z[start] - z0) / z0], expect))
     assert np.array_equal(s.error_up, expect) and len(expect) >= 4
     assert len(s.error_down) == 0  # 1Mo-1Me-1Ad measures once per swing
     acted = run.array("acted") == 1

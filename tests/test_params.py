@@ -51,6 +51,7 @@ BAD_SETS = [
     ("lambda_c", -0.1, ParamStatus.LAMBDA),
     ("eps", 0.0, ParamStatus.EPS),  # paper eq. 3: eps > 0
     ("eps", -1.0, ParamStatus.EPS),
+    ("c_scale", 0.0, ParamStatus.EPS),  # the offset regressor entry must be positive
     ("t_s", 0.0, ParamStatus.PULSE),
     ("a1_lo", 1.5, ParamStatus.UNORDERED),
     ("b2_hi", 0.1, ParamStatus.UNORDERED),

@@ -113,32 +113,32 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
         c = s.c[k] if affine else 0.0
         dz_k = s.pending.dz
         du_k = s.pending.du
-        # eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c, affine]
+        # eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c s, affine]
         e = dz - a * dz_k - b * du_k
         if affine:
-            e = e - c
-        # eq. 3: n^2 = eps + X'X
+            e = e - c * p.c_scale
+        # eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
         n2 = p.eps + dz_k * dz_k + du_k * du_k
         if affine:
-            n2 = n2 + 1.0
+            n2 = n2 + p.c_scale * p.c_scale
         g = e / n2
         # eqs. 8-11: gradient step, then projection onto the bounds.
         s.a[k] = clamp(a + p.lambda_a * g * dz_k, a_lo, a_hi)
         s.b[k] = sign * clamp(b + p.lambda_b * g * du_k, b_lo, b_hi)
         if affine:
-            s.c[k] = clamp(c + p.lambda_c * g, c_lo, c_hi)
+            s.c[k] = clamp(c + p.lambda_c * g * p.c_scale, c_lo, c_hi)
         _mirror_shared(p, s)
         r.adapted = closed + 1
         r.pred_error = e
 
-    # Deadbeat: delta dU = -(a/b) dz ; affine dU = -(a dz + c)/b
+    # Deadbeat: delta dU = -(a/b) dz ; affine dU = -(a dz + c s)/b
     k = _storage_of(p, opened)
     sign = _b_sign_of(p, opened)
     a = s.a[k]
     b = sign * s.b[k]
     du = -(a / b) * dz
     if affine:
-        du = -(a * dz + s.c[k]) / b
+        du = -(a * dz + s.c[k] * p.c_scale) / b
     u0 = _u0_of(p, opened)
     r.u_cmd = u0 + du
     r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit)

@@ -74,7 +74,8 @@ class Params:
     eps: float = _p(0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")
     lambda_a: float = _p(0.25, "-", "learning rate of a, in (0,2)")
     lambda_b: float = _p(0.75, "-", "learning rate of b, in (0,2)")
-    lambda_c: float = _p(1.5, "-", "learning rate of c (affine only), in (0,2)")
+    lambda_c: float = _p(1.0, "-", "learning rate of c (affine only), in (0,2)")
+    c_scale: float = _p(2.0, "-", "affine: constant regressor entry s; the offset is c*s (> 0)")
     a1: float = _p(1.0, "-", "1Mo: initial a")
     b1: float = _p(0.1546, "z/(N*m)", "1Mo: initial b")
     c1: float = _p(0.0, "z", "1Mo: initial c (affine)")
@@ -164,7 +165,7 @@ def validate(p: Params) -> ParamStatus:
         and _learning_rate_ok(p.lambda_c)
     ):
         return ParamStatus.LAMBDA
-    if not (p.eps > 0.0):
+    if not (p.eps > 0.0) or not (p.c_scale > 0.0):
         return ParamStatus.EPS
     if not (p.t_s > 0.0):
         return ParamStatus.PULSE

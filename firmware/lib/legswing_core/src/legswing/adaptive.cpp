@@ -76,30 +76,30 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
     const double c = affine ? s->c[k] : 0.0;
     const double dz_k = s->pending.dz;
     const double du_k = s->pending.du;
-    // eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c, affine]
+    // eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c s, affine]
     double e = dz - a * dz_k - b * du_k;
-    if (affine) e = e - c;
-    // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, 1]
+    if (affine) e = e - c * p.c_scale;
+    // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
     double n2 = p.eps + dz_k * dz_k + du_k * du_k;
-    if (affine) n2 = n2 + 1.0;
+    if (affine) n2 = n2 + p.c_scale * p.c_scale;
     const double g = e / n2;
     // eqs. 8-11: h = w + lambda e/n^2 X, then projection onto the bounds.
     s->a[k] = clamp(a + p.lambda_a * g * dz_k, bd.a_lo, bd.a_hi);
     s->b[k] = sign * clamp(b + p.lambda_b * g * du_k, bd.b_lo, bd.b_hi);
-    if (affine) s->c[k] = clamp(c + p.lambda_c * g, bd.c_lo, bd.c_hi);
+    if (affine) s->c[k] = clamp(c + p.lambda_c * g * p.c_scale, bd.c_lo, bd.c_hi);
     mirror_shared(p, s);
     r.adapted = static_cast<uint8_t>(closed + 1);
     r.pred_error = e;
   }
 
   // Deadbeat (Sec. 3.2): choose dU so that the model predicts dz(k+1) = 0.
-  //   delta:  dU = -(a/b) dz          affine:  dU = -(a dz + c)/b
+  //   delta:  dU = -(a/b) dz          affine:  dU = -(a dz + c s)/b
   const int k = storage_of(p, opened);
   const double sign = b_sign_of(p, opened);
   const double a = s->a[k];
   const double b = sign * s->b[k];
   double du = -(a / b) * dz;
-  if (affine) du = -(a * dz + s->c[k]) / b;
+  if (affine) du = -(a * dz + s->c[k] * p.c_scale) / b;
   const double u0 = u0_of(p, opened);
   r.u_cmd = u0 + du;
   r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit);

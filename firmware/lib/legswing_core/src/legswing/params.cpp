@@ -63,7 +63,7 @@ ParamStatus validate(const Params& p) {
       !learning_rate_ok(p.lambda_c)) {
     return kParamLambda;
   }
-  if (!(p.eps > 0.0)) return kParamEps;
+  if (!(p.eps > 0.0) || !(p.c_scale > 0.0)) return kParamEps;
   if (!(p.t_s > 0.0)) return kParamPulse;
   for (int i = 0; i < 3; ++i) {
     const ModelView m = model_view(p, i);

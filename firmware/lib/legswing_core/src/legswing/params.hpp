@@ -37,7 +37,8 @@ namespace legswing {
   X(eps, D, 0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")               \
   X(lambda_a, D, 0.25, "-", "learning rate of a, in (0,2)")                              \
   X(lambda_b, D, 0.75, "-", "learning rate of b, in (0,2)")                              \
-  X(lambda_c, D, 1.5, "-", "learning rate of c (affine only), in (0,2)")                 \
+  X(lambda_c, D, 1.0, "-", "learning rate of c (affine only), in (0,2)")                 \
+  X(c_scale, D, 2.0, "-", "affine: constant regressor entry s; the offset is c*s (> 0)")   \
   X(a1, D, 1.0, "-", "1Mo: initial a")                                                   \
   X(b1, D, 0.1546, "z/(N*m)", "1Mo: initial b")                                          \
   X(c1, D, 0.0, "z", "1Mo: initial c (affine)")                                          \
@@ -93,7 +94,7 @@ enum ParamStatus : uint8_t {
   kParamBadEnum = 2,         // variant, perf, formulation or adaptive out of range
   kParamNonFinite = 3,       // some double is NaN or infinite
   kParamLambda = 4,          // a learning rate outside (0, 2)
-  kParamEps = 5,             // eps <= 0
+  kParamEps = 5,             // eps <= 0 or c_scale <= 0
   kParamPulse = 6,           // t_s <= 0
   kParamUnordered = 7,       // some lower bound above its upper bound
   kParamBIncludesZero = 8,   // a b interval contains 0 (b must keep one sign)
