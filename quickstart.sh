@@ -6,6 +6,6 @@ cd "$(dirname "$0")"
 python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e '.[test]'
-out=$(mktemp -d "${TMPDIR:-/tmp}/legswing.XXXXXX")
-.venv/bin/legswing replay examples/swing.csv --impl native --out "$out/replay.csv"
-echo "output: $out/replay.csv"
+# The main job: the firmware's own code swinging a simulated pendulum,
+# recorded through a pseudo-terminal by `legswing log`, then verified.
+.venv/bin/legswing twin --out runs "$@"

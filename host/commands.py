@@ -86,6 +86,12 @@ def _timeout(msg: P.Message, port_desc: str, timeout: float) -> CommandError:
 def _via_socket(conn: socket.socket, frame: bytes, seq: int, msg: P.Message,
                 timeout: float) -> P.Message:
     conn.sendall(frame)
+    return await_relay_reply(conn, seq, msg, timeout)
+
+
+def await_relay_reply(conn: socket.socket, seq: int, msg: P.Message,
+                      timeout: float) -> P.Message:
+    """The reply to command ``msg`` (sent with ``seq``) from a logger's relay socket."""
     dec = P.FrameDecoder()
     deadline = time.monotonic() + timeout
     while (left := deadline - time.monotonic()) > 0:

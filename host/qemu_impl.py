@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from host.target_build import INSTALL_HINT, TargetBuild, TargetError, build_harness
-from sim.reference.params import PARAM_TABLE, Params, params_to_mapping
+from sim.reference.params import PARAM_TABLE, Params, param_values
 from sim.reference.replay import OUTPUT_COLUMNS, Outputs
 
 QEMU = "qemu-system-arm"
@@ -77,11 +77,6 @@ class QemuRun:
     returncode: int
     output: bytes
     messages: str
-
-
-def param_values(p: Params) -> list[float]:
-    values = params_to_mapping(p)
-    return [float(values[info.name]) for info in PARAM_TABLE]
 
 
 def encode_input(

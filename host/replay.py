@@ -22,15 +22,16 @@ import numpy as np
 import numpy.typing as npt
 
 from sim.reference.params import (
-    PARAM_TABLE,
     Params,
     ParamStatus,
+    param_values,
     params_from_mapping,
-    params_to_mapping,
     validate,
 )
 from sim.reference.replay import OUTPUT_COLUMNS, OUTPUT_NAMES, Outputs
 from sim.synthetic import Stream
+
+__all__ = ["param_values", "read_stream", "replay_file", "run", "write_outputs", "write_stream"]
 
 IMPLEMENTATIONS = ("native", "python", "qemu")
 REQUIRED_COLUMNS = ("t_us", "theta", "omega")
@@ -142,12 +143,6 @@ def load_params(path: Path | None) -> Params:
     if status != ParamStatus.OK:
         raise ReplayInputError(f"{path}: parameter set rejected: {status.name}")
     return params
-
-
-def param_values(p: Params) -> list[float]:
-    """Parameters as doubles in table (wire id) order, as the binding takes them."""
-    values = params_to_mapping(p)
-    return [float(values[info.name]) for info in PARAM_TABLE]
 
 
 def _native(p: Params, s: Stream) -> Outputs:

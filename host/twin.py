@@ -25,7 +25,6 @@ import math
 import os
 import select
 import signal
-import socket
 import subprocess
 import sys
 import termios
@@ -40,6 +39,7 @@ import numpy as np
 
 from host import control
 from host import protocol as P
+from host.commands import CommandError, await_relay_reply
 from host.param_plan import plan_changes
 from sim.imu import ImuConfig, ImuModel
 from sim.motor import MotorConfig
@@ -100,7 +100,8 @@ class TwinResult:
     settle_swing: int | None  # first swing after which |error| stays < 2 %
     final_error_pct: float | None
     mean_abs_error_last5_pct: float | None
-    frames: int
+    frames_sent: int  # telemetry frames the firmware emitted
+    frames: int  # telemetry frames the logger recorded
     dropped: int
     damaged: int
     verify_ok: bool
@@ -278,24 +279,10 @@ class _Device:
             if frame is None:
                 raise TwinError(f"{type(msg).__name__} did not arrive through the logger")
             self.step(frame)  # the firmware answers within this tick
-            return _await_reply(conn, seq, msg, REPLY_TIMEOUT_S)
-
-
-def _await_reply(conn: socket.socket, seq: int, msg: P.Message, timeout: float) -> P.Message:
-    dec = P.FrameDecoder()
-    deadline = time.monotonic() + timeout
-    while (left := deadline - time.monotonic()) > 0:
-        conn.settimeout(left)
-        try:
-            data = conn.recv(4096)
-        except TimeoutError:
-            break
-        if not data:
-            break
-        for reply in dec.feed(data):
-            if getattr(reply, "req_seq", None) == seq:
-                return reply
-    raise TwinError(f"no reply to {type(msg).__name__} within {timeout:g} s")
+            try:
+                return await_relay_reply(conn, seq, msg, REPLY_TIMEOUT_S)
+            except CommandError as exc:
+                raise TwinError(str(exc)) from None
 
 
 def _build_flags() -> str:
@@ -320,12 +307,27 @@ def _pty() -> Iterator[tuple[int, int, str]]:
         os.close(slave)
 
 
+def _die_with_parent() -> None:
+    """In the logger child: SIGTERM when the twin dies, even by kill -9 (Linux).
+
+    Otherwise an orphaned logger keeps reopening its vanished pty and can
+    grab the next twin's pty, which the kernel numbers the same.
+    """
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
 def _start_logger(port: str, out: Path, realtime: bool) -> subprocess.Popen[str]:
     cmd = [sys.executable, "-m", "host.cli", "log", "--port", port, "--out", str(out), "--raw",
            "--status-every", "3600"]
     if not realtime:
         cmd.append("--no-host-time")
-    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    preexec = _die_with_parent if sys.platform.startswith("linux") else None
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=preexec)  # noqa: PLW1509 - only a prctl, no locks
 
 
 def _pending_input(slave: int) -> int:
@@ -445,6 +447,7 @@ def _summarise(run: Path, dev: _Device, wall: float) -> TwinResult:
         settle_swing=settle,
         final_error_pct=float(errors[-1]) if len(errors) else None,
         mean_abs_error_last5_pct=float(np.mean(np.abs(errors[-5:]))) if len(errors) else None,
+        frames_sent=int(dev.fw.counters()["telemetry_sent"]),
         frames=int(counters.get("telemetry_frames", 0)),
         dropped=int(counters.get("dropped_frames", 0)),
         damaged=int(counters.get("bad_frames", 0)),
@@ -479,6 +482,7 @@ def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRe
         "settle_swing_2pct": res.settle_swing,
         "final_error_pct": res.final_error_pct,
         "mean_abs_error_last5_pct": res.mean_abs_error_last5_pct,
+        "frames_sent": res.frames_sent,
         "frames": res.frames,
         "dropped_frames": res.dropped,
         "verify_ok": res.verify_ok,
@@ -498,7 +502,8 @@ def format_result(res: TwinResult) -> str:
         f"final error: {final}"
         + (f" (mean |error| of the last 5 swings {res.mean_abs_error_last5_pct:.2f} %)"
            if res.mean_abs_error_last5_pct is not None else ""),
-        f"frames recorded: {res.frames}, dropped: {res.dropped}, damaged: {res.damaged}",
+        f"frames sent: {res.frames_sent}, recorded: {res.frames}, dropped: {res.dropped}, "
+        f"damaged: {res.damaged}",
         f"verify: {'passed' if res.verify_ok else 'FAILED'} ({res.verify_text})",
         f"simulated {res.sim_seconds:.1f} s in {res.wall_seconds:.1f} s wall "
         f"(real-time factor {res.real_time_factor:.1f})",

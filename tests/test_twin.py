@@ -25,6 +25,7 @@ def test_twin_end_to_end(tmp_path: Path) -> None:
     res = run_twin(TwinOptions(swings=8, seed=1, variant="2Mo-2Me-2Ad"), tmp_path)
     assert res.verify_ok, res.verify_text
     assert res.dropped == 0 and res.damaged == 0
+    assert res.frames == res.frames_sent  # every frame the firmware sent reached disk
     assert res.swings == 8
     for name in ("ticks.csv", "run.json", "raw.bin", "twin.json", "fig7_error_torque.png",
                  "fig8_estimates.png"):

@@ -251,3 +251,8 @@ def params_from_mapping(values: dict[str, Any], base: Params | None = None) -> P
 
 def params_to_mapping(p: Params) -> dict[str, float | int]:
     return {info.name: getattr(p, info.name) for info in PARAM_TABLE}
+
+
+def param_values(p: Params) -> list[float]:
+    """Parameters as doubles in table (wire id) order: how the C++ side takes a set."""
+    return [float(getattr(p, info.name)) for info in PARAM_TABLE]
