@@ -39,36 +39,22 @@ def format_cell(value: Cell) -> str:
     return str(value)
 
 
-class TickCsv:
-    """Append-only CSV with a fixed header; never opens an existing file."""
+class _SyncedFile:
+    """A new file (never an existing one) flushed and fsynced on a schedule.
 
-    def __init__(
-        self,
-        path: Path,
-        columns: Sequence[str],
-        *,
-        flush_s: float = FLUSH_S,
-        fsync_s: float = FSYNC_S,
-        now: float = 0.0,
-    ) -> None:
+    The schedule bounds what a crash loses: at most ``flush_s`` of data for
+    a killed process, ``fsync_s`` for a power cut.
+    """
+
+    def __init__(self, path: Path, mode: str, *, flush_s: float, fsync_s: float,
+                 now: float) -> None:
         self.path = path
-        self.columns = tuple(columns)
-        self.rows = 0
         self._flush_s = flush_s
         self._fsync_s = fsync_s
         self._last_flush = now
         self._last_fsync = now
-        self._file = os.fdopen(open_exclusive(path), "w", newline="", buffering=1 << 16)
-        self._file.write(",".join(self.columns) + "\n")
-        self._file.flush()
-
-    def write_rows(self, rows: Iterable[Sequence[Cell]]) -> None:
-        lines = []
-        for row in rows:
-            lines.append(",".join([format_cell(v) for v in row]))
-        if lines:
-            self._file.write("\n".join(lines) + "\n")
-            self.rows += len(lines)
+        newline = "" if "b" not in mode else None
+        self._file = os.fdopen(open_exclusive(path), mode, newline=newline, buffering=1 << 16)
 
     def service(self, now: float) -> None:
         """Flush and sync on schedule; call on every loop turn."""
@@ -87,34 +73,41 @@ class TickCsv:
         self._file.close()
 
 
-class RawCapture:
+class TickCsv(_SyncedFile):
+    """Append-only CSV with a fixed header; never opens an existing file."""
+
+    def __init__(
+        self,
+        path: Path,
+        columns: Sequence[str],
+        *,
+        flush_s: float = FLUSH_S,
+        fsync_s: float = FSYNC_S,
+        now: float = 0.0,
+    ) -> None:
+        super().__init__(path, "w", flush_s=flush_s, fsync_s=fsync_s, now=now)
+        self.columns = tuple(columns)
+        self.rows = 0
+        self._file.write(",".join(self.columns) + "\n")
+        self._file.flush()
+
+    def write_rows(self, rows: Iterable[Sequence[Cell]]) -> None:
+        lines = []
+        for row in rows:
+            lines.append(",".join([format_cell(v) for v in row]))
+        if lines:
+            self._file.write("\n".join(lines) + "\n")
+            self.rows += len(lines)
+
+
+class RawCapture(_SyncedFile):
     """The port's bytes, unmodified, under the same flush/sync policy."""
 
     def __init__(self, path: Path, *, flush_s: float = FLUSH_S, fsync_s: float = FSYNC_S,
                  now: float = 0.0) -> None:
-        self.path = path
+        super().__init__(path, "wb", flush_s=flush_s, fsync_s=fsync_s, now=now)
         self.bytes = 0
-        self._flush_s = flush_s
-        self._fsync_s = fsync_s
-        self._last_flush = now
-        self._last_fsync = now
-        self._file = os.fdopen(open_exclusive(path), "wb", buffering=1 << 16)
 
     def write(self, data: bytes) -> None:
         self._file.write(data)
         self.bytes += len(data)
-
-    def service(self, now: float) -> None:
-        if now - self._last_flush >= self._flush_s:
-            self._file.flush()
-            self._last_flush = now
-        if now - self._last_fsync >= self._fsync_s:
-            os.fsync(self._file.fileno())
-            self._last_fsync = now
-
-    def close(self) -> None:
-        if self._file.closed:
-            return
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()

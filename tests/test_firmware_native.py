@@ -137,3 +137,20 @@ def test_teensy_sources_use_no_heap():
     for src in (ROOT / "firmware" / "src").glob("*.[ch]pp"):
         code = re.sub(r"//.*", "", src.read_text())
         assert not re.search(r"\bnew\b|\bmalloc\s*\(|\bString\b", code), src.name
+
+
+def test_fp_mode_guard_writes_fpscr_on_the_target(tmp_path):
+    """fp_mode.hpp clears RMode/FZ/DN/AHP on the Cortex-M7 and is a no-op natively."""
+    src = tmp_path / "fp.cpp"
+    src.write_text('#include "legswing/app/fp_mode.hpp"\n'
+                   'void boot() { legswing::app::set_ieee_fp_mode(); }\n')
+    asm = tmp_path / "fp.s"
+    cxx = _tool("arm-none-eabi-g++")
+    subprocess.run([cxx, *CORE_FLAGS, *STRICT, *TEENSY, "-O2", *INCLUDES, "-S", str(src),
+                    "-o", str(asm)], check=True)
+    text = asm.read_text()
+    assert "vmrs" in text and "vmsr" in text  # FPSCR read and written
+    native = tmp_path / "fp_native.s"
+    subprocess.run([_tool("g++"), *CORE_FLAGS, *STRICT, "-O2", *INCLUDES, "-S", str(src),
+                    "-o", str(native)], check=True)
+    assert "vmsr" not in native.read_text()

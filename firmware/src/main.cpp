@@ -12,6 +12,7 @@
 
 #include "legswing/app/config.hpp"
 #include "legswing/app/firmware.hpp"
+#include "legswing/app/fp_mode.hpp"
 #include "legswing/app/odrive_ascii.hpp"
 #include "teensy_hal.hpp"
 
@@ -60,6 +61,7 @@ void on_tick() { ticks_pending = ticks_pending + 1; }
 }  // namespace
 
 void setup() {
+  set_ieee_fp_mode();  // before any control arithmetic: the mode the reference assumes
   Serial.begin(0);
   Serial1.begin(kOdriveBaud);
   Serial1.addMemoryForWrite(odrive_tx_extra, sizeof odrive_tx_extra);
