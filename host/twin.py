@@ -54,7 +54,7 @@ PAPER_MASS = 1.889  # kg, true plant of paper Sec. 4.1
 PAPER_DAMPING = 0.0889  # N*m*s/rad, paper Sec. 4.1
 PAPER_START_ERROR = 0.30  # the paper's simulations start at +30 % energy error
 PAPER_NOISE = 0.2  # IMU noise of the paper plant, relative to the rig's BNO055 model
-SETTLE_PCT = 2.0
+SETTLE_PCT = (2.0, 5.0)  # the paper's 2 % (simulation) and a band wider than IMU noise
 BOOT_TICKS = 300  # the firmware waits for the ODrive's closed loop before a Start
 STOP_TAIL_TICKS = 100
 HOST_QUIET_S = 0.3  # no host frame for this long: the host's handshake is over
@@ -97,7 +97,7 @@ class TwinSetup:
 class TwinResult:
     run: Path
     swings: int
-    settle_swing: int | None  # first swing after which |error| stays < 2 %
+    settle_swing: dict[float, int | None]  # per band: first swing after which |error| stays inside
     final_error_pct: float | None
     mean_abs_error_last5_pct: float | None
     frames_sent: int  # telemetry frames the firmware emitted
@@ -437,7 +437,7 @@ def _summarise(run: Path, dev: _Device, wall: float) -> TwinResult:
     r = read_run(run)
     sw = swings_of(r)
     errors = sw.error_up[1 - sw.first_swing:]  # swing 1, 2, ...: without the start (swing 0)
-    settle = _settle_index(errors, SETTLE_PCT)
+    settle = {pct: _settle_index(errors, pct) for pct in SETTLE_PCT}
     counters = r.sidecar.get("counters", {})
     v = verify_run(run)
     figures = plot_runs([run])
@@ -479,7 +479,7 @@ def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRe
         "firmware_config": setup.firmware_config,
         "simulated_seconds": res.sim_seconds,
         "swings": res.swings,
-        "settle_swing_2pct": res.settle_swing,
+        "settle_swing": {f"{pct:g}%": swing for pct, swing in res.settle_swing.items()},
         "final_error_pct": res.final_error_pct,
         "mean_abs_error_last5_pct": res.mean_abs_error_last5_pct,
         "frames_sent": res.frames_sent,
@@ -493,12 +493,15 @@ def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRe
 
 
 def format_result(res: TwinResult) -> str:
-    settle = f"swing {res.settle_swing}" if res.settle_swing is not None else "not within the run"
+    def swing(n: int | None) -> str:
+        return f"swing {n}" if n is not None else "not within the run"
+
     final = f"{res.final_error_pct:+.2f} %" if res.final_error_pct is not None else "n/a"
     lines = [
         f"run: {res.run}",
         f"swings: {res.swings}",
-        f"settled (|error| < {SETTLE_PCT:g} % for good): {settle}",
+        "settled (|error| stays below): "
+        + ", ".join(f"{pct:g} % from {swing(n)}" for pct, n in res.settle_swing.items()),
         f"final error: {final}"
         + (f" (mean |error| of the last 5 swings {res.mean_abs_error_last5_pct:.2f} %)"
            if res.mean_abs_error_last5_pct is not None else ""),
