@@ -175,7 +175,14 @@ class _Replayer:
             return None
         if self.state is not None:
             probe = C.core_start(copy.deepcopy(self.state), self.params)
-            if int(probe) != status:
+            if status == 0 and int(probe) != 0:
+                return ("op_status (start)", status, int(probe))
+            if status != 0 and int(probe) == 0:
+                # Refused before the core was asked: the firmware's own checks
+                # (ODrive not yet in closed loop, invalid hardware config).
+                self.res.notes.append(f"a start was refused by the firmware (status {status}) "
+                                      "before reaching the core")
+            elif status != 0 and int(probe) != status:
                 return ("op_status (start)", status, int(probe))
         if status != 0:
             return None

@@ -96,3 +96,16 @@ def test_a_run_without_boot_or_start_is_not_a_pass(tmp_path: Path, capsys) -> No
     assert res.verified_ticks == 0 and not res.ok
     assert main(["verify", str(res.run)]) == 1
     assert "no tick could be replayed" in capsys.readouterr().out
+
+
+def test_a_start_the_firmware_refuses_before_the_core_is_not_a_mismatch(tmp_path: Path) -> None:
+    """The native firmware refuses Start until its ODrive reports closed loop
+    (about 100 ticks after boot): an app-level refusal, noted, not a core difference."""
+    from tests.host_device import NativeDevice
+
+    dev = NativeDevice(seed=3, start_at=5)  # far too early: refused
+    stream = b"".join(dev.frame()[1] for _ in range(200))
+    res = verify_run(_record(stream, tmp_path))
+    assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""
+    assert any("refused by the firmware" in n for n in res.notes)
+    assert res.ok
