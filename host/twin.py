@@ -493,15 +493,15 @@ def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRe
 
 
 def format_result(res: TwinResult) -> str:
-    def swing(n: int | None) -> str:
-        return f"swing {n}" if n is not None else "not within the run"
+    def band(pct: float, n: int | None) -> str:
+        return f"{pct:g} % from swing {n}" if n is not None else f"{pct:g} % not within the run"
 
     final = f"{res.final_error_pct:+.2f} %" if res.final_error_pct is not None else "n/a"
     lines = [
         f"run: {res.run}",
         f"swings: {res.swings}",
         "settled (|error| stays below): "
-        + ", ".join(f"{pct:g} % from {swing(n)}" for pct, n in res.settle_swing.items()),
+        + ", ".join(band(pct, n) for pct, n in res.settle_swing.items()),
         f"final error: {final}"
         + (f" (mean |error| of the last 5 swings {res.mean_abs_error_last5_pct:.2f} %)"
            if res.mean_abs_error_last5_pct is not None else ""),
