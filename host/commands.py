@@ -215,3 +215,25 @@ def identify(port: str, timeout: float = TIMEOUT_S) -> P.Identity:
     if not isinstance(reply, P.Identity):
         raise CommandError(f"unexpected reply {_name(reply)} to Identify")
     return reply
+
+
+def load_params(port: str, overrides: dict[str, float | int], timeout: float = TIMEOUT_S
+                ) -> list[tuple[str, float]]:
+    """Bring the firmware to ``overrides`` on top of its current set; the changes sent.
+
+    The firmware validates the whole set after each single change, so the
+    changes go in an order in which every step is valid (host/param_plan.py).
+    """
+    from host.param_plan import plan_changes
+    from sim.reference.params import params_from_mapping, validate
+
+    current = params_from_mapping({name: (int(v) if name in _U8_PARAMS else v)
+                                   for name, v in get_all_params(port, timeout).items()})
+    target = params_from_mapping(overrides, base=current)
+    status = validate(target)
+    if status != 0:
+        raise CommandError(f"the parameter set would be rejected: {status.name.lower()}")
+    plan = plan_changes(current, target)
+    for name, value in plan:
+        set_param(port, name, value, timeout)
+    return plan

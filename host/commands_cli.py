@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 from host import commands as K
 from host import protocol as P
@@ -31,6 +33,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    "2Mo-2Me-2Ad)")
     _port_args(s)
     s.set_defaults(func=_set)
+    ld = sub.add_parser("load", help="set every parameter of a JSON file {name: value}, in an "
+                        "order the firmware accepts one by one")
+    ld.add_argument("file", type=Path, help="JSON object, as `legswing replay --params`")
+    _port_args(ld)
+    ld.set_defaults(func=_load)
     for name, help_text in (("start", "start a trial (reset, then the first pulse)"),
                             ("stop", "stop the trial, zero torque"),
                             ("estop", "e-stop: zero torque, latched until `legswing clear`"),
@@ -62,6 +69,25 @@ def _set(args: argparse.Namespace) -> int:
     except (ValueError, K.CommandError) as exc:
         raise UserError(str(exc)) from None
     print(f"{args.name} = {K.format_value(args.name, now)} (ok)")
+    return 0
+
+
+def _load(args: argparse.Namespace) -> int:
+    try:
+        data = json.loads(args.file.read_text())
+    except OSError as exc:
+        raise UserError(f"cannot read {args.file}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{args.file}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{args.file}: expected a JSON object of parameter names to values")
+    try:
+        plan = K.load_params(args.port, data, args.timeout)
+    except (ValueError, K.CommandError) as exc:
+        raise UserError(str(exc)) from None
+    for name, value in plan:
+        print(f"{name} = {K.format_value(name, value)} (ok)")
+    print(f"{len(plan)} parameter(s) changed")
     return 0
 
 

@@ -82,3 +82,25 @@ def test_timeout_is_one_clear_line(tmp_path: Path, capsys) -> None:
         os.close(slave)
     err = capsys.readouterr().err
     assert "no reply to Start" in err and "within 0.2 s" in err
+
+
+def test_params_load_reaches_the_rig_set(device: str, tmp_path: Path, capsys) -> None:
+    """The rig's set (paper Sec. 4.3) cannot be sent in table order (a1 = 0.7 is
+    below the default a1_lo): `params load` finds an order the firmware accepts."""
+    import json
+
+    from sim.motor import MotorConfig
+    from sim.reference.params import params_to_mapping
+    from sim.rig import rig_params
+
+    K.stop(device)
+    target = params_to_mapping(rig_params(MotorConfig()))
+    path = tmp_path / "rig.json"
+    path.write_text(json.dumps(target))
+    assert main(["params", "load", str(path), "--port", device]) == 0
+    assert "parameter(s) changed" in capsys.readouterr().out
+    now = K.get_all_params(device)
+    assert all(now[name] == float(value) for name, value in target.items())
+    path.write_text('{"lambda_a": 2.5}')
+    assert main(["params", "load", str(path), "--port", device]) == 2
+    assert "rejected: lambda" in capsys.readouterr().err
