@@ -225,10 +225,9 @@ def load_params(port: str, overrides: dict[str, float | int], timeout: float = T
     changes go in an order in which every step is valid (host/param_plan.py).
     """
     from host.param_plan import plan_changes
-    from sim.reference.params import params_from_mapping, validate
+    from sim.reference.params import params_from_mapping, params_from_values, validate
 
-    current = params_from_mapping({name: (int(v) if name in _U8_PARAMS else v)
-                                   for name, v in get_all_params(port, timeout).items()})
+    current = params_from_values(list(get_all_params(port, timeout).values()))
     target = params_from_mapping(overrides, base=current)
     status = validate(target)
     if status != 0:

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from sim.reference.params import (
     Params,
@@ -221,7 +220,3 @@ def replay_file(
     outputs = run(impl, params, stream)
     write_outputs(output_path, outputs)
     return summarise(params, outputs)
-
-
-def as_column_array(outputs: Outputs, name: str) -> npt.NDArray[np.generic]:
-    return outputs[name]

@@ -45,7 +45,13 @@ from sim.imu import ImuConfig, ImuModel
 from sim.motor import MotorConfig
 from sim.pendulum import Pendulum
 from sim.plant import RigConfig, TickPlant
-from sim.reference.params import VARIANT_NAMES, Params, params_from_mapping, validate
+from sim.reference.params import (
+    VARIANT_NAMES,
+    Params,
+    params_from_mapping,
+    params_from_values,
+    validate,
+)
 from sim.rig import rig_params
 
 PLANTS = ("paper", "rig")
@@ -362,10 +368,7 @@ def _run_path(logger_stdout: str) -> Path:
 
 
 def _set_params(dev: _Device, port: str, target: Params) -> None:
-    current = params_from_mapping(
-        {P.param_name(i): (int(v) if P.PARAMS[i][1] == "U8" else v)
-         for i, v in enumerate(dev.fw.params())})
-    for name, value in plan_changes(current, target):
+    for name, value in plan_changes(params_from_values(dev.fw.params()), target):
         reply = dev.command(port, P.SetParam(id=P.param_id(name), value=value))
         if not isinstance(reply, P.ParamValue) or reply.status != P.ParamStatus.OK:
             raise TwinError(f"the firmware rejected {name} = {value!r}: {reply}")

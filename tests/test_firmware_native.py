@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from host.pio_config import flags
+from tests.conftest import IN_CI
 
 ROOT = Path(__file__).resolve().parent.parent
 LIB = ROOT / "firmware" / "lib"
@@ -33,7 +34,6 @@ STRICT = ["-fno-exceptions", "-fno-rtti", "-Werror"]
 TEENSY = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-g", "-O1"]
 FUZZ_ITERATIONS = 200_000
-IN_CI = os.environ.get("CI", "").lower() == "true"
 
 
 def _tool(name: str) -> str:

@@ -256,3 +256,12 @@ def params_to_mapping(p: Params) -> dict[str, float | int]:
 def param_values(p: Params) -> list[float]:
     """Parameters as doubles in table (wire id) order: how the C++ side takes a set."""
     return [float(getattr(p, info.name)) for info in PARAM_TABLE]
+
+
+def params_from_values(values: list[float]) -> Params:
+    """The inverse of :func:`param_values` (a firmware's ParamAll reply, say)."""
+    if len(values) != len(PARAM_TABLE):
+        raise ValueError(f"expected {len(PARAM_TABLE)} parameter values, got {len(values)}")
+    fields: dict[str, Any] = {info.name: (int(v) if info.kind == "U8" else float(v))
+                              for info, v in zip(PARAM_TABLE, values)}
+    return Params(**fields)
