@@ -19,7 +19,7 @@
 #include "legswing/app/hal.hpp"
 #include "legswing/core.hpp"
 #include "legswing/proto/frame.hpp"
-#include "legswing/proto/messages.hpp"
+#include "legswing/proto/autogen/messages.hpp"
 
 namespace legswing {
 namespace app {

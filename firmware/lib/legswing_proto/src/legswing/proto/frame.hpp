@@ -13,7 +13,7 @@
 
 #include "legswing/proto/cobs.hpp"
 #include "legswing/proto/crc16.hpp"
-#include "legswing/proto/messages.hpp"
+#include "legswing/proto/autogen/messages.hpp"
 #include "legswing/proto/wire.hpp"
 
 namespace legswing {
