@@ -1,7 +1,7 @@
 """Host figures: decoder throughput, logger CPU at 200 Hz, corruption, kill -9.
 
 Prints ``name: value unit`` lines. Telemetry is the firmware's own bytes
-(sim._native.Firmware, the app loop compiled natively) swinging a
+(legswing._native.Firmware, the app loop compiled natively) swinging a
 synthetic pendulum; the logger runs as ``legswing log`` on a real pty.
 Run: ``python bench/bench_host.py [--seconds 10]``.
 """
@@ -22,11 +22,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from host import protocol as P  # noqa: E402
-from host.decode import decode_raw  # noqa: E402
-from host.recorder import Recorder  # noqa: E402
-from host.runfolder import create_run_dir  # noqa: E402
-from host.runread import read_run  # noqa: E402
+from legswing.host.record.decode import decode_raw  # noqa: E402
+from legswing.host.record.recorder import Recorder  # noqa: E402
+from legswing.host.run.folder import create_run_dir  # noqa: E402
+from legswing.host.run.read import read_run  # noqa: E402
+from legswing.host.wire import codec as P  # noqa: E402
+
 from tests.host_device import NativeDevice, capture, corrupt  # noqa: E402
 
 RATE_HZ = 200.0
@@ -98,7 +99,7 @@ def _writer(tmp: Path, frames: int) -> subprocess.Popen[bytes]:
 
 
 def _logger(tmp: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "host.cli", "log", "--port", str(tmp / "tty"),
+    return subprocess.Popen([sys.executable, "-m", "legswing", "log", "--port", str(tmp / "tty"),
                              "--out", str(tmp / "runs"), "--status-every", "5"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
 

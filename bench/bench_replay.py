@@ -1,7 +1,7 @@
 """Replay throughput of each core implementation, in ticks per second.
 
 Prints ``name: value unit`` lines. The QEMU line appears when the
-Cortex-M7 harness (host/qemu_impl.py) and its toolchain are available.
+Cortex-M7 harness (host/target/qemu.py) and its toolchain are available.
 
     python bench/bench_replay.py [--ticks N]
 """
@@ -11,9 +11,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from host.replay import run
-from sim.reference.params import Params
-from sim.synthetic import swinging_stream
+from legswing.host.analysis.replay import run
+from legswing.sim.reference.params import Params
+from legswing.sim.synthetic import swinging_stream
 
 
 def ticks_per_second(impl: str, n: int, repeats: int) -> float:
@@ -33,9 +33,9 @@ def main() -> None:
     print(f"replay_native: {ticks_per_second('native', args.ticks * 10, 5):.4g} ticks/s")
     print(f"replay_python: {ticks_per_second('python', args.ticks, 3):.4g} ticks/s")
     try:
-        import host.qemu_impl  # noqa: F401
+        import legswing.host.target.qemu  # noqa: F401
     except ImportError:
-        print("replay_qemu: unavailable (host/qemu_impl.py missing)")
+        print("replay_qemu: unavailable (host/target/qemu.py missing)")
         return
     print(f"replay_qemu: {ticks_per_second('qemu', args.ticks, 2):.4g} ticks/s")
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 import os
 import time
 
-from sim.reference.params import default_params
-from sim.sweep import SweepConfig, default_grid, run_sweep
+from legswing.sim.reference.params import default_params
+from legswing.sim.sweep import SweepConfig, default_grid, run_sweep
 
 GRID = 5
 PERIODS = 30

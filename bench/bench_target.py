@@ -27,12 +27,16 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-
-from host import qemu_impl
-from host.target_build import LEGACY_PLATFORM_FLAGS, TOOL_PREFIX, TargetBuild, build_harness
-from sim.reference.params import Params
-from sim.reference.replay import Outputs, replay
-from sim.synthetic import Stream, swinging_stream
+from legswing.host.target import qemu as qemu_impl
+from legswing.host.target.build import (
+    LEGACY_PLATFORM_FLAGS,
+    TOOL_PREFIX,
+    TargetBuild,
+    build_harness,
+)
+from legswing.sim.reference.params import Params
+from legswing.sim.reference.replay import Outputs, replay
+from legswing.sim.synthetic import Stream, swinging_stream
 
 CORE_STEP = "_ZN8legswing9core_stepERKNS_6ParamsEPNS_5StateERKNS_5InputEPNS_6OutputE"
 COMMAND_PREFIXES = ("_ZN8legswing10core_reset", "_ZN8legswing10core_start",

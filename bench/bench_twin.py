@@ -16,7 +16,7 @@ import math
 import tempfile
 from pathlib import Path
 
-from host.twin import TwinOptions, run_twin
+from legswing.host.twin.twin import TwinOptions, run_twin
 
 SWING_S = 2.1  # the paper plant's period at 3.14 rad/s (s), to size the realtime run
 

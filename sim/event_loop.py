@@ -1,11 +1,11 @@
 """Event-level closed loop: the paper's simulation (Sec. 4.1).
 
-The continuous plant (sim.pendulum, solve_ivp) runs between bottom
+The continuous plant (legswing.sim.pendulum, solve_ivp) runs between bottom
 crossings; at each crossing the reference controller itself
-(``sim.reference.adaptive.on_event``, the Python mirror of the firmware's
+(``legswing.sim.reference.adaptive.on_event``, the Python mirror of the firmware's
 adaptive.cpp) measures z, adapts and sets the next pulse, which starts at
 the crossing and lasts t_s, exactly as the firmware would apply it except
-for the detection lag the tick-level loop (sim.tick_loop) adds.
+for the detection lag the tick-level loop (legswing.sim.tick_loop) adds.
 
 z is computed by the reference's ``performance()`` at theta = 0, the
 firmware's own formula.
@@ -15,11 +15,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sim.linearize import horizon_s, omega_of_z
-from sim.pendulum import ATOL, RTOL, Pendulum, integrate
-from sim.reference.adaptive import AdaptState, adapt_reset, on_event
-from sim.reference.core import performance
-from sim.reference.params import Params
+from legswing.sim.linearize import horizon_s, omega_of_z
+from legswing.sim.pendulum import ATOL, RTOL, Pendulum, integrate
+from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
+from legswing.sim.reference.core import performance
+from legswing.sim.reference.params import Params
 
 
 @dataclass

@@ -13,8 +13,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.plant import TICK_S
+from legswing.sim.plant import TICK_S
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 
-from sim.reference.params import VARIANT_NAMES, Params
+from legswing.sim.reference.params import VARIANT_NAMES, Params
 
 VARIANTS: tuple[str, ...] = tuple(VARIANT_NAMES)  # "1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad"
 

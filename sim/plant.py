@@ -1,7 +1,7 @@
 """Deterministic tick-level plant: one 1 kHz control tick at a time.
 
 For the tick-level closed loop and the twin. The continuous model is the
-same :class:`sim.pendulum.Pendulum` as the event-level simulation; here it
+same :class:`legswing.sim.pendulum.Pendulum` as the event-level simulation; here it
 is advanced by a fixed-step classical Runge-Kutta (RK4) with ``substeps``
 steps per tick under the torque held constant over the tick (zero-order
 hold, what a motor driver commanded once per tick does). Pure float
@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim.pendulum import G_EARTH, Pendulum
+from legswing.sim.pendulum import G_EARTH, Pendulum
 
 TICK_S = 1e-3  # control period of the firmware loop (s), paper Sec. 4.2: 1 kHz
 

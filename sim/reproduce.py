@@ -12,11 +12,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sim.event_loop import EventTrace, run_event_loop
-from sim.linearize import PAPER_TRUE, energy_params
-from sim.metrics import VARIANTS, settle_period, variant_params
-from sim.pendulum import Pendulum
-from sim.reference.params import Params, default_params, params_to_mapping
+from legswing.sim.event_loop import EventTrace, run_event_loop
+from legswing.sim.linearize import PAPER_TRUE, energy_params
+from legswing.sim.metrics import VARIANTS, settle_period, variant_params
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.reference.params import Params, default_params, params_to_mapping
 
 COLORS = {"1Mo-1Me-1Ad": "tab:blue", "2Mo-2Me-1Ad": "tab:green", "2Mo-2Me-2Ad": "tab:red"}
 

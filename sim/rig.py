@@ -17,12 +17,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from sim.imu import ImuConfig, ImuModel
-from sim.motor import MotorConfig, MotorModel
-from sim.plant import RigConfig, TickPlant
-from sim.reference.params import Params, Perf, Variant, default_params, validate
-from sim.tick_loop import run_ticks
+from legswing.sim.imu import ImuConfig, ImuModel
+from legswing.sim.motor import MotorConfig, MotorModel
+from legswing.sim.plant import RigConfig, TickPlant
+from legswing.sim.reference.params import Params, Perf, Variant, default_params, validate
+from legswing.sim.tick_loop import run_ticks
 
 RIG_MASSES = (0.3, 0.5)  # kg, paper Sec. 4.3
 RIG_SEEDS = (0, 1, 2, 3, 4)  # five trials per mass, paper Sec. 4.3

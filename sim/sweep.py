@@ -16,11 +16,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.event_loop import run_event_loop
-from sim.linearize import PAPER_BOX, energy_params
-from sim.metrics import VARIANTS, settle_period, variant_params
-from sim.pendulum import Pendulum
-from sim.reference.params import Params
+from legswing.sim.event_loop import run_event_loop
+from legswing.sim.linearize import PAPER_BOX, energy_params
+from legswing.sim.metrics import VARIANTS, settle_period, variant_params
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.reference.params import Params
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 Each tick, in this order (what the Teensy loop does):
   1. the IMU model gives the sample the firmware reads now (held between
      100 Hz fused samples, noisy);
-  2. the reference core (``sim.reference.core.core_step``, the Python mirror
+  2. the reference core (``legswing.sim.reference.core.core_step``, the Python mirror
      of core.cpp) filters, detects crossings, adapts and sets the pulse;
   3. the motor model turns the core's ``u_applied`` into the joint torque;
   4. the plant advances one tick under that torque (zero-order hold).
@@ -17,12 +17,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from sim.imu import ImuModel
-from sim.motor import MotorModel
-from sim.plant import TickPlant
-from sim.reference.core import CommandStatus, core_start, core_step, new_state
-from sim.reference.params import Params
+from legswing.sim.imu import ImuModel
+from legswing.sim.motor import MotorModel
+from legswing.sim.plant import TickPlant
+from legswing.sim.reference.core import CommandStatus, core_start, core_step, new_state
+from legswing.sim.reference.params import Params
 
 _SCALAR_FIELDS = (
     "t", "theta", "omega", "theta_meas", "omega_meas", "fresh", "theta_f", "omega_f",

@@ -2,12 +2,12 @@
 
 Two devices speak the wire protocol here:
 
-- ``RefDevice``: the Python reference core (sim.reference, exact) driven by
-  a synthetic 1 kHz sensor stream, framed with host.protocol's encoders and
+- ``RefDevice``: the Python reference core (legswing.sim.reference, exact) driven by
+  a synthetic 1 kHz sensor stream, framed with legswing.host.wire.codec's encoders and
   answering commands the way docs/protocol.md specifies (one core command
   per tick, logged as an AppliedCommand before that tick);
 - ``NativeDevice``: the firmware's own app compiled natively
-  (``sim._native.Firmware``), when that binding is built: real firmware bytes.
+  (``legswing._native.Firmware``), when that binding is built: real firmware bytes.
 
 Run as a script it is the writer process: it opens a pty (raw mode), points
 a stable symlink at the slave (like /dev/serial/by-id), prints ``READY``,
@@ -32,10 +32,10 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from host import protocol as P  # noqa: E402
-from sim.reference import core as C  # noqa: E402
-from sim.reference.params import Params, get_param  # noqa: E402
-from sim.synthetic import swinging_stream  # noqa: E402
+from legswing.host.wire import codec as P  # noqa: E402
+from legswing.sim.reference import core as C  # noqa: E402
+from legswing.sim.reference.params import Params, get_param  # noqa: E402
+from legswing.sim.synthetic import swinging_stream  # noqa: E402
 
 _OPS = {P.Start.TYPE: P.Op.START, P.Stop.TYPE: P.Op.STOP, P.Estop.TYPE: P.Op.ESTOP,
         P.ClearFaults.TYPE: P.Op.CLEAR_FAULTS, P.SetParam.TYPE: P.Op.SET_PARAM}
@@ -160,7 +160,7 @@ def _copy_state(s: C.State) -> C.State:
 
 
 class NativeDevice:
-    """The firmware's app loop compiled natively (sim._native.Firmware): real bytes.
+    """The firmware's app loop compiled natively (legswing._native.Firmware): real bytes.
 
     Fed a synthetic swing as 100 Hz IMU samples (theta, omega); a Start is
     sent to it after 100 ticks, as a host would, so the stream has decisions.
@@ -168,7 +168,7 @@ class NativeDevice:
 
     def __init__(self, seed: int = 0, n_ticks: int = 400_000, amplitude: float = 0.8,
                  period_s: float = 0.5, start_at: int = 100) -> None:
-        from sim import _native
+        from legswing import _native
 
         self.fw = _native.Firmware()
         self.stream = swinging_stream(n_ticks, seed=seed, amplitude=amplitude,

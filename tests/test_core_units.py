@@ -10,13 +10,12 @@ import dataclasses
 import math
 
 import numpy as np
-
-from sim.reference import core
-from sim.reference.adaptive import AdaptState, adapt_reset, on_event
-from sim.reference.errors import ErrorBit
-from sim.reference.event_detector import EventDetector, detector_update
-from sim.reference.filter import ExpFilter, filter_update
-from sim.reference.params import Params
+from legswing.sim.reference import core
+from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
+from legswing.sim.reference.errors import ErrorBit
+from legswing.sim.reference.event_detector import EventDetector, detector_update
+from legswing.sim.reference.filter import ExpFilter, filter_update
+from legswing.sim.reference.params import Params
 
 
 def delta(**kw: object) -> Params:

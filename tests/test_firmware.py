@@ -1,6 +1,6 @@
 """The portable firmware loop (legswing::app::App) through its native binding.
 
-sim._native.Firmware is the real App with simulated IMU, USB link, clock and
+legswing._native.Firmware is the real App with simulated IMU, USB link, clock and
 a byte-level ODrive (bindings/firmware.cpp). These tests drive it tick by tick
 and read back only what a host would see: telemetry, replies and the torque
 the ODrive applies.
@@ -12,11 +12,11 @@ import math
 from dataclasses import dataclass, field
 
 import pytest
+from legswing.host.wire import codec as p
+from legswing.sim.reference import core as ref
+from legswing.sim.reference.params import default_params, get_param
 
-from host import protocol as p
-from sim import _native
-from sim.reference import core as ref
-from sim.reference.params import default_params, get_param
+from legswing import _native
 
 # A config whose motor can push both ways, so the test pendulum swings
 # under the paper's default (two-sided) torque limits.

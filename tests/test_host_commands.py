@@ -9,10 +9,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-from host import commands as K
-from host import protocol as P
-from host.cli import main
+from legswing.host.cli.main import main
+from legswing.host.device import commands as K
+from legswing.host.wire import codec as P
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -89,9 +88,9 @@ def test_params_load_reaches_the_rig_set(device: str, tmp_path: Path, capsys) ->
     below the default a1_lo): `params load` finds an order the firmware accepts."""
     import json
 
-    from sim.motor import MotorConfig
-    from sim.reference.params import params_to_mapping
-    from sim.rig import rig_params
+    from legswing.sim.motor import MotorConfig
+    from legswing.sim.reference.params import params_to_mapping
+    from legswing.sim.rig import rig_params
 
     K.stop(device)
     target = params_to_mapping(rig_params(MotorConfig()))

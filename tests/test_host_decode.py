@@ -8,14 +8,14 @@ from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from legswing.host.record.decode import decode_raw
+from legswing.host.record.recorder import Recorder
+from legswing.host.run.columns import INDEX, NAMES
+from legswing.host.run.folder import create_run_dir
+from legswing.host.run.read import read_run
+from legswing.host.run.rows import telemetry_rows
+from legswing.host.wire import codec as P
 
-from host import protocol as P
-from host.decode import decode_raw
-from host.recorder import Recorder
-from host.rows import telemetry_rows
-from host.runfolder import create_run_dir
-from host.runread import read_run
-from host.telemetry_columns import INDEX, NAMES
 from tests.host_device import capture, corrupt
 
 

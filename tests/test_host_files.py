@@ -9,8 +9,8 @@ import struct
 from pathlib import Path
 
 import pytest
-
-from host.runfolder import (
+from legswing.host.run.columns import COLUMNS, NAMES
+from legswing.host.run.folder import (
     CSV_NAME,
     SIDECAR_NAME,
     RunFolderError,
@@ -18,9 +18,8 @@ from host.runfolder import (
     read_sidecar,
     write_json_atomic,
 )
-from host.runread import read_run
-from host.telemetry_columns import COLUMNS, NAMES
-from host.tickcsv import TickCsv
+from legswing.host.run.read import read_run
+from legswing.host.run.tickcsv import TickCsv
 
 
 def test_run_dirs_never_reuse_a_name(tmp_path: Path) -> None:

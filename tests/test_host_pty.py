@@ -18,11 +18,10 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-from host import commands as K
-from host import protocol as P
-from host.runread import Run, read_run
-from host.verify import verify_run
+from legswing.host.analysis.verify import verify_run
+from legswing.host.device import commands as K
+from legswing.host.run.read import Run, read_run
+from legswing.host.wire import codec as P
 
 ROOT = Path(__file__).resolve().parents[1]
 WRITER = ROOT / "tests" / "host_device.py"
@@ -46,7 +45,7 @@ class Rig:
         return p
 
     def logger(self, *args: str) -> subprocess.Popen[bytes]:
-        p = subprocess.Popen([sys.executable, "-m", "host.cli", "log", "--port", str(self.link),
+        p = subprocess.Popen([sys.executable, "-m", "legswing", "log", "--port", str(self.link),
                               "--out", str(self.out), "--status-every", "1", *args],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
         self.procs.append(p)
@@ -208,12 +207,12 @@ def test_logger_fails_clearly_without_firmware(tmp_path: Path) -> None:
     master, slave = os.openpty()
     try:
         name = os.ttyname(slave)
-        p = subprocess.run([sys.executable, "-m", "host.cli", "log", "--port", name, "--out",
+        p = subprocess.run([sys.executable, "-m", "legswing", "log", "--port", name, "--out",
                             str(tmp_path), "--handshake-timeout", "0.5"],
                            capture_output=True, cwd=ROOT, timeout=20)
         assert p.returncode == 2, p.stderr
         assert b"no data within" in p.stderr and b"Traceback" not in p.stderr, p.stderr
-        p = subprocess.run([sys.executable, "-m", "host.cli", "log", "--port",
+        p = subprocess.run([sys.executable, "-m", "legswing", "log", "--port",
                             str(tmp_path / "nope"), "--out", str(tmp_path)],
                            capture_output=True, cwd=ROOT, timeout=20)
         assert p.returncode == 2 and b"cannot open" in p.stderr
@@ -226,7 +225,7 @@ def test_logger_fails_clearly_without_firmware(tmp_path: Path) -> None:
 
 
 def test_real_firmware_bytes_over_the_pty_verify(rig: Rig) -> None:
-    # sim._native.Firmware: the firmware's own app loop, protocol encoder and
+    # legswing._native.Firmware: the firmware's own app loop, protocol encoder and
     # command parser compiled natively; its telemetry checked by the reference
     w = rig.writer("--device", "native", "--frames", "400", "--linger", "0.3")
     log = rig.logger()

@@ -5,11 +5,12 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
-from host import protocol as P
-from host.cli import main
-from host.recorder import Recorder
-from host.runfolder import CSV_NAME, create_run_dir
-from host.verify import verify_run
+from legswing.host.analysis.verify import verify_run
+from legswing.host.cli.main import main
+from legswing.host.record.recorder import Recorder
+from legswing.host.run.folder import CSV_NAME, create_run_dir
+from legswing.host.wire import codec as P
+
 from tests.host_device import capture
 
 LAMBDA_A = P.param_id("lambda_a")

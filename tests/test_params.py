@@ -10,10 +10,8 @@ import dataclasses
 import math
 
 import pytest
-
-from host.replay import param_values
-from sim import _native
-from sim.reference.params import (
+from legswing.host.analysis.replay import param_values
+from legswing.sim.reference.params import (
     PARAM_IDS,
     PARAM_TABLE,
     Params,
@@ -21,6 +19,8 @@ from sim.reference.params import (
     set_param,
     validate,
 )
+
+from legswing import _native
 from tests.conftest import bits
 
 

@@ -7,8 +7,7 @@ import random
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from host import protocol as p
+from legswing.host.wire import codec as p
 
 
 def test_crc16_check_value():

@@ -8,9 +8,9 @@ from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from legswing.host.wire import codec as p
 
-from host import protocol as p
-from sim import _native
+from legswing import _native
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,7 +30,7 @@ def test_param_ids_match_the_core_table():
 
 
 def test_error_bits_match_the_reference_names():
-    from sim.reference.errors import ErrorBit as RefErrorBit
+    from legswing.sim.reference.errors import ErrorBit as RefErrorBit
 
     assert sorted(int(b) for b in RefErrorBit) == sorted(int(b) for b in p.ErrorBit)
 

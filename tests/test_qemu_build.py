@@ -12,10 +12,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
-from host import pio_config
-from host.qemu_impl import QEMU, run_harness
-from host.target_build import (
+from legswing.host.target import pio_config
+from legswing.host.target.build import (
     INI,
     LEGACY_PLATFORM_FLAGS,
     PLATFORM_TEENSY41_FLAGS,
@@ -26,6 +24,8 @@ from host.target_build import (
     build_key,
     target_flags,
 )
+from legswing.host.target.qemu import QEMU, run_harness
+
 from tests.conftest import IN_CI
 
 # Fused multiply-add mnemonics of FPv5 (ARMv7-M ARM A7.7: VFMA, VFMS, VFNMA,

@@ -7,8 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from host.cli import main
+from legswing.host.cli.main import main
 
 PATHOLOGICAL_INPUT = """t_us,theta,omega,fresh
 0,0.0,0.0,1
@@ -56,7 +55,7 @@ def test_malformed_input_is_one_line_error(tmp_path: Path, text: str, message: s
     src = tmp_path / "bad.csv"
     src.write_text(text)
     result = subprocess.run(
-        [sys.executable, "-m", "host.cli", "replay", str(src), "--out", str(tmp_path / "o.csv")],
+        [sys.executable, "-m", "legswing", "replay", str(src), "--out", str(tmp_path / "o.csv")],
         capture_output=True, text=True, check=False,
     )
     assert result.returncode == 2

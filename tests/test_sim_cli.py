@@ -6,10 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
-
-from host.cli import main
-from sim.reproduce import default_config, reproduce
-from sim.sweep import SweepConfig, grid, run_sweep
+from legswing.host.cli.main import main
+from legswing.sim.reproduce import default_config, reproduce
+from legswing.sim.sweep import SweepConfig, grid, run_sweep
 
 VARIANTS = ("1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad")
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -6,16 +6,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from sim.event_loop import run_event_loop, start_omega
-from sim.imu import ImuConfig, ImuModel, ideal_imu
-from sim.metrics import settle_period, variant_params
-from sim.motor import ideal_motor
-from sim.pendulum import Pendulum, integrate
-from sim.plant import TickPlant
-from sim.reference.adaptive import AdaptState, adapt_reset, on_event
-from sim.reference.core import performance
-from sim.reference.params import default_params
+from legswing.sim.event_loop import run_event_loop, start_omega
+from legswing.sim.imu import ImuConfig, ImuModel, ideal_imu
+from legswing.sim.metrics import settle_period, variant_params
+from legswing.sim.motor import ideal_motor
+from legswing.sim.pendulum import Pendulum, integrate
+from legswing.sim.plant import TickPlant
+from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
+from legswing.sim.reference.core import performance
+from legswing.sim.reference.params import default_params
 
 TRUE = Pendulum.point_mass(1.889, 0.0889, 1.0)  # paper Sec. 4.1
 
@@ -83,7 +82,7 @@ def test_delta_form_stalls_at_the_projection_bounds() -> None:
 def test_tick_loop_agrees_with_the_event_loop() -> None:
     # 1 kHz, noiseless: the firmware's detection lag (< 1 ms) and interpolation
     # change z by far less than the 0.5 % tolerance per period.
-    from sim.tick_loop import run_ticks
+    from legswing.sim.tick_loop import run_ticks
 
     p = variant_params(default_params(), "2Mo-2Me-2Ad", True)
     events = run_event_loop(TRUE, p, 6, 0.3).error_pct()

@@ -5,16 +5,15 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-
-from sim.linearize import (
+from legswing.sim.linearize import (
     energy_params,
     interval_map,
     linearize_model,
     steady_torque,
     t_s_for_b,
 )
-from sim.pendulum import Pendulum, integrate
-from sim.reference.params import default_params
+from legswing.sim.pendulum import Pendulum, integrate
+from legswing.sim.reference.params import default_params
 
 NOMINAL = Pendulum.point_mass(1.0, 0.0, 1.0)  # paper Sec. 4.1: m_hat = 1, c_hat = 0, l_hat = 1
 TRUE = Pendulum.point_mass(1.889, 0.0889, 1.0)  # paper Sec. 4.1: the true plant

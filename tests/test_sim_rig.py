@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import pytest
-
-from sim.motor import MotorConfig, joint_torque
-from sim.rig import RigSetup, rig_params, run_trial, summarize
+from legswing.sim.motor import MotorConfig, joint_torque
+from legswing.sim.rig import RigSetup, rig_params, run_trial, summarize
 
 
 def test_cable_only_pulls_and_the_gear_multiplies() -> None:

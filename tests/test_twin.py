@@ -12,13 +12,12 @@ import json
 from pathlib import Path
 
 import pytest
-
-from host.param_plan import UnreachableParams, plan_changes
-from host.runread import read_run
-from host.twin import TwinError, TwinOptions, build_setup, run_twin
-from sim.motor import MotorConfig
-from sim.reference.params import PARAM_IDS, Params, set_param
-from sim.rig import rig_params
+from legswing.host.device.param_plan import UnreachableParams, plan_changes
+from legswing.host.run.read import read_run
+from legswing.host.twin.twin import TwinError, TwinOptions, build_setup, run_twin
+from legswing.sim.motor import MotorConfig
+from legswing.sim.reference.params import PARAM_IDS, Params, set_param
+from legswing.sim.rig import rig_params
 
 
 def test_twin_end_to_end(tmp_path: Path) -> None:

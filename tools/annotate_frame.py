@@ -4,7 +4,7 @@
     python tools/annotate_frame.py          # print the two examples as Markdown
     python tools/annotate_frame.py --check  # exit 1 if docs/protocol.md differs
 
-The examples come from the real firmware loop (sim._native.Firmware): one
+The examples come from the real firmware loop (legswing._native.Firmware): one
 command the host sends (SetParam lambda_a = 0.2) and the telemetry frame in
 which the firmware applied a Start and set the start pulse. Field layouts
 are read from firmware/proto/schema.toml, so the annotation cannot drift
@@ -23,8 +23,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
 import gen_protocol  # noqa: E402
-
-from host import protocol as p  # noqa: E402
+from legswing.host.wire import codec as p  # noqa: E402
 
 DOC = ROOT / "docs" / "protocol.md"
 BEGIN = "<!-- annotate_frame.py: begin -->"
@@ -93,7 +92,7 @@ def annotate(frame: bytes) -> list[str]:
 
 
 def examples() -> tuple[bytes, bytes]:
-    from sim import _native  # type: ignore[attr-defined]
+    from legswing import _native  # type: ignore[attr-defined]
 
     command = p.encode_frame(p.SetParam(id=p.param_id("lambda_a"), value=0.2), seq=1)
     fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0})

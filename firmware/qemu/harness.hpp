@@ -1,6 +1,6 @@
 // The QEMU replay harness's file format and exit codes.
 //
-// host/qemu_impl.py writes `legswing_in.bin` into QEMU's working directory,
+// host/target/qemu.py writes `legswing_in.bin` into QEMU's working directory,
 // runs the harness, and reads `legswing_out.bin`. All integers and doubles
 // are little-endian (the Cortex-M7 and x86-64 both are), so the host maps the
 // records straight onto numpy structured dtypes; the harness checks the

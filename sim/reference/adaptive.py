@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sim.reference.numeric import clamp
-from sim.reference.params import Formulation, Params, Variant
+from legswing.sim.reference.numeric import clamp
+from legswing.sim.reference.params import Formulation, Params, Variant
 
 
 @dataclass

@@ -13,18 +13,23 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import IntEnum
 
-from sim.reference.adaptive import (
+from legswing.sim.reference.adaptive import (
     AdaptState,
     EventResult,
     adapt_invalidate,
     adapt_reset,
     on_event,
 )
-from sim.reference.errors import HW_FAULT_MASK, ErrorBit
-from sim.reference.event_detector import Crossing, EventDetector, detector_reset, detector_update
-from sim.reference.filter import ExpFilter, filter_reset, filter_update
-from sim.reference.numeric import abs_value, i32, is_finite, u32
-from sim.reference.params import Params, ParamStatus, Perf, set_param, validate
+from legswing.sim.reference.errors import HW_FAULT_MASK, ErrorBit
+from legswing.sim.reference.event_detector import (
+    Crossing,
+    EventDetector,
+    detector_reset,
+    detector_update,
+)
+from legswing.sim.reference.filter import ExpFilter, filter_reset, filter_update
+from legswing.sim.reference.numeric import abs_value, i32, is_finite, u32
+from legswing.sim.reference.params import Params, ParamStatus, Perf, set_param, validate
 
 
 class Mode(IntEnum):

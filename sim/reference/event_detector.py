@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sim.reference.numeric import u32
+from legswing.sim.reference.numeric import u32
 
 
 @dataclass

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
-from sim.reference.numeric import is_finite
+from legswing.sim.reference.numeric import is_finite
 
 
 class Variant(IntEnum):

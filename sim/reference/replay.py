@@ -1,7 +1,7 @@
 """Run the reference core tick by tick over a sensor stream.
 
 The output columns are defined here once; the native binding
-(``sim._native.replay``) and the QEMU harness return the same keys, and
+(``legswing._native.replay``) and the QEMU harness return the same keys, and
 tests/test_replay.py checks that they do.
 """
 
@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-
-from sim.reference.core import core_start, core_step, new_state
-from sim.reference.params import Params
+from legswing.sim.reference.core import core_start, core_step, new_state
+from legswing.sim.reference.params import Params
 
 # (name, numpy dtype) in CSV order. t_us is the input timestamp echoed.
 OUTPUT_COLUMNS: tuple[tuple[str, str], ...] = (

@@ -18,9 +18,9 @@ import hashlib
 import json
 from pathlib import Path
 
-from host.replay import load_params, read_stream, run, write_outputs, write_stream
-from sim.reference.replay import OUTPUT_NAMES, Outputs
-from sim.synthetic import swinging_stream
+from legswing.host.analysis.replay import load_params, read_stream, run, write_outputs, write_stream
+from legswing.sim.reference.replay import OUTPUT_NAMES, Outputs
+from legswing.sim.synthetic import swinging_stream
 
 HERE = Path(__file__).resolve().parent
 

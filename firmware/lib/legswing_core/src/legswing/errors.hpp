@@ -1,5 +1,5 @@
 // Latched fault bits. Any bit set forces zero torque until clear_faults().
-// The telemetry reports this word as is; host/protocol.py names the bits.
+// The telemetry reports this word as is; host/wire/codec.py names the bits.
 #pragma once
 
 #include <stdint.h>

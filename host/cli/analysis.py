@@ -1,0 +1,65 @@
+"""``legswing plot`` and ``legswing verify``: look at a run, and prove it."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from legswing.host.errors import UserError
+from legswing.host.run.folder import RunFolderError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "plot",
+        help="the paper's Fig. 7-8 (error and torque per swing, a and b over time) as PNG",
+        description="One run: its own lines. Several runs: mean ± 1 sd per controller.",
+    )
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folder(s)")
+    p.add_argument("--out", type=Path,
+                   help="folder for the PNGs (default: the run, or the first run's parent)")
+    p.set_defaults(func=_plot)
+    v = subparsers.add_parser(
+        "verify",
+        help="replay a run through the Python reference and check every decision bit for bit",
+        description="Exit 0 if every logged decision matched and at least one tick could be "
+        "replayed; 1 with the first difference otherwise.",
+    )
+    v.add_argument("run", type=Path, metavar="RUN", help="run folder")
+    v.set_defaults(func=_verify)
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from legswing.host.analysis.plot import PlotError, plot_runs  # matplotlib only when plotting
+
+    try:
+        for path in plot_runs(args.runs, args.out):
+            print(path)
+    except (PlotError, RunFolderError) as exc:
+        raise UserError(str(exc)) from None
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from legswing.host.analysis.verify import verify_run
+
+    try:
+        res = verify_run(args.run)
+    except RunFolderError as exc:
+        raise UserError(str(exc)) from None
+    print(f"run: {res.run}")
+    print(f"rows: {res.rows}")
+    print(f"ticks replayed: {res.verified_ticks} in {res.segments} segment(s); "
+          f"skipped (state unknown): {res.skipped_ticks}")
+    print(f"decisions: {res.decisions}; commands: {res.ops}; values compared bit for bit: "
+          f"{res.compared_values}")
+    for note in res.notes:
+        print(f"note: {note}")
+    if res.mismatch is not None:
+        print(f"FAIL: {res.mismatch.describe()}")
+        return 1
+    if res.verified_ticks == 0:
+        print("FAIL: no tick could be replayed (the log has no boot frame and no accepted start)")
+        return 1
+    print("PASS: every logged decision matches the reference bit for bit")
+    return 0

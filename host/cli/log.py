@@ -1,0 +1,85 @@
+"""``legswing log`` and ``legswing decode``: record a port, or decode a raw capture."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from legswing.host.device.port import DEFAULT_BAUD, PortError
+from legswing.host.device.relay import RelayBusyError
+from legswing.host.errors import UserError
+from legswing.host.record.decode import DecodeSummary, decode_raw
+from legswing.host.record.logger import HANDSHAKE_TIMEOUT_S, LoggerError, LogSummary, log
+from legswing.host.run.folder import RunFolderError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "log",
+        help="record the firmware's 200 Hz telemetry into a new run folder",
+        description="Opens PORT (a device path such as /dev/ttyACM0 or a pty, or a pyserial "
+        "URL such as socket://host:port or rfc2217://host:port), checks the firmware's "
+        "identity and protocol version, and records until Ctrl-C or SIGTERM into "
+        "OUT/run-YYYYmmdd-HHMMSS-N/ (ticks.csv, run.json, raw.bin with --raw).",
+    )
+    p.add_argument("--port", required=True, help="device path or pyserial URL")
+    p.add_argument("--out", type=Path, required=True, help="folder that receives the run folder")
+    p.add_argument("--raw", action="store_true", help="also keep the raw bytes (raw.bin)")
+    p.add_argument("--baud", type=int, default=DEFAULT_BAUD,
+                   help=f"baud rate for a UART (default {DEFAULT_BAUD}; Teensy USB ignores it)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--handshake-timeout", type=float, default=HANDSHAKE_TIMEOUT_S,
+                   help="seconds to wait for the firmware's identification "
+                   f"(default {HANDSHAKE_TIMEOUT_S:g})")
+    p.add_argument("--status-every", type=float,
+                   help="seconds between status lines (default 0.5 on a terminal, else 5)")
+    p.add_argument("--no-host-time", dest="host_time", action="store_false",
+                   help="leave the host_s column empty (for simulated-time sources: the twin)")
+    p.set_defaults(func=_log_main)
+
+    d = subparsers.add_parser(
+        "decode",
+        help="decode a raw capture (raw.bin) into a new run folder",
+        description="Corrupt or truncated input loses only the damaged frames; they are "
+        "counted in the new run's run.json.",
+    )
+    d.add_argument("raw", type=Path, help="raw capture written by `legswing log --raw`")
+    d.add_argument("--out", type=Path, required=True, help="folder that receives the run folder")
+    d.set_defaults(func=_decode_main)
+
+
+def format_log_summary(s: LogSummary) -> str:
+    return (f"run: {s.run}\nended: {s.reason} after {s.seconds:.1f} s\n"
+            f"rows: {s.rows}\nframes: {s.frames}\ndropped frames: {s.dropped}\n"
+            f"damaged frames: {s.bad_frames} (crc {s.crc_errors})\nresyncs: {s.resyncs}\n"
+            f"port gaps: {s.gaps}")
+
+
+def format_decode_summary(s: DecodeSummary) -> str:
+    return (f"run: {s.run}\nbytes: {s.bytes}\nframes: {s.frames}\nrows: {s.rows}\n"
+            f"dropped frames: {s.dropped}\ndamaged frames: {s.bad_frames} "
+            f"(crc {s.crc_errors})\nresyncs: {s.resyncs}")
+
+
+def _log_main(args: argparse.Namespace) -> int:
+    if args.duration is not None and args.duration <= 0:
+        raise UserError("--duration must be positive")
+    try:
+        summary = log(args.port, args.out, raw=args.raw, baudrate=args.baud,
+                      duration=args.duration, status=sys.stderr,
+                      status_every=args.status_every,
+                      handshake_timeout=args.handshake_timeout, host_time=args.host_time)
+    except (PortError, LoggerError, RelayBusyError, RunFolderError) as exc:
+        raise UserError(str(exc)) from None
+    print(format_log_summary(summary))
+    return 0
+
+
+def _decode_main(args: argparse.Namespace) -> int:
+    try:
+        summary = decode_raw(args.raw, args.out)
+    except RunFolderError as exc:
+        raise UserError(str(exc)) from None
+    print(format_decode_summary(summary))
+    return 0

@@ -1,0 +1,103 @@
+"""``legswing params get|set``, ``start``, ``stop``, ``estop``, ``clear``: talk to the firmware."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from legswing.host.device import commands as K
+from legswing.host.errors import UserError
+from legswing.host.wire import codec as P
+
+
+def _port_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--port", required=True, help="device path or pyserial URL "
+                   "(goes through a running `legswing log` on the same port)")
+    p.add_argument("--timeout", type=float, default=K.TIMEOUT_S,
+                   help=f"seconds to wait for the reply (default {K.TIMEOUT_S:g})")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser("params", help="get or set firmware parameters",
+                              description="Parameter names are the core's table "
+                              "(`legswing params get` lists them all).")
+    sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    g = sub.add_parser("get", help="show one parameter, or all")
+    g.add_argument("name", nargs="?", help="parameter name (all if omitted)")
+    _port_args(g)
+    g.set_defaults(func=_get)
+    s = sub.add_parser("set", help="set one parameter (rejected values change nothing)")
+    s.add_argument("name", help="parameter name")
+    s.add_argument("value", help="new value (variant also takes 1Mo-1Me-1Ad, 2Mo-2Me-1Ad, "
+                   "2Mo-2Me-2Ad)")
+    _port_args(s)
+    s.set_defaults(func=_set)
+    ld = sub.add_parser("load", help="set every parameter of a JSON file {name: value}, in an "
+                        "order the firmware accepts one by one")
+    ld.add_argument("file", type=Path, help="JSON object, as `legswing replay --params`")
+    _port_args(ld)
+    ld.set_defaults(func=_load)
+    for name, help_text in (("start", "start a trial (reset, then the first pulse)"),
+                            ("stop", "stop the trial, zero torque"),
+                            ("estop", "e-stop: zero torque, latched until `legswing clear`"),
+                            ("clear", "clear latched faults")):
+        c = subparsers.add_parser(name, help=help_text)
+        _port_args(c)
+        c.set_defaults(func=_core_command, command_name=name)
+
+
+def _get(args: argparse.Namespace) -> int:
+    try:
+        if args.name is None:
+            values = K.get_all_params(args.port, args.timeout)
+            for name, value in values.items():
+                print(f"{name} = {K.format_value(name, value)}")
+            return 0
+        P.param_id(args.name)  # unknown name: one line listing the known ones
+        print(f"{args.name} = {K.format_value(args.name, K.get_param(args.port, args.name, args.timeout))}")
+    except (ValueError, K.CommandError) as exc:
+        raise UserError(str(exc)) from None
+    return 0
+
+
+def _set(args: argparse.Namespace) -> int:
+    try:
+        P.param_id(args.name)
+        value = K.parse_value(args.name, args.value)
+        now = K.set_param(args.port, args.name, value, args.timeout)
+    except (ValueError, K.CommandError) as exc:
+        raise UserError(str(exc)) from None
+    print(f"{args.name} = {K.format_value(args.name, now)} (ok)")
+    return 0
+
+
+def _load(args: argparse.Namespace) -> int:
+    try:
+        data = json.loads(args.file.read_text())
+    except OSError as exc:
+        raise UserError(f"cannot read {args.file}: {exc.strerror}") from None
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{args.file}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{args.file}: expected a JSON object of parameter names to values")
+    try:
+        plan = K.load_params(args.port, data, args.timeout)
+    except (ValueError, K.CommandError) as exc:
+        raise UserError(str(exc)) from None
+    for name, value in plan:
+        print(f"{name} = {K.format_value(name, value)} (ok)")
+    print(f"{len(plan)} parameter(s) changed")
+    return 0
+
+
+_FUNCS = {"start": K.start, "stop": K.stop, "estop": K.estop, "clear": K.clear_faults}
+
+
+def _core_command(args: argparse.Namespace) -> int:
+    try:
+        _FUNCS[args.command_name](args.port, args.timeout)
+    except K.CommandError as exc:
+        raise UserError(str(exc)) from None
+    print(f"{args.command_name}: ok")
+    return 0

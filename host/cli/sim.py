@@ -1,0 +1,210 @@
+"""``legswing sim``: linearize, reproduce, sweep, rig.
+
+Parsing and printing only; every subcommand calls an importable function of
+the same name in sim/ (linearize_report, reproduce, run_sweep, run_rig).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from legswing.host.errors import UserError
+from legswing.sim.reference.params import Formulation, Params, ParamStatus, validate
+
+_FORMULATIONS = {"delta": Formulation.DELTA, "affine": Formulation.AFFINE}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    sim = subparsers.add_parser(
+        "sim", help="simulate the paper's pendulum and the bench rig",
+        description="Simulations of the paper (Sec. 4) driven by the reference controller.",
+    )
+    sub = sim.add_subparsers(dest="sim_command", metavar="SIMCOMMAND", required=True)
+
+    lin = sub.add_parser("linearize", help="U0, a, b of each model and their bounds over the box")
+    lin.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    lin.add_argument("--box-grid", type=int, default=3, help="grid points per box axis (default 3)")
+    _common(lin, periods=False)
+    lin.set_defaults(func=_linearize)
+
+    rep = sub.add_parser("reproduce", help="Fig. 4(a-d), 5(a-b) and summary.json")
+    rep.add_argument("--out", type=Path, required=True, help="output folder")
+    rep.add_argument("--start-error", type=float, default=0.3, help="z(0) = (1 + E) z0 (default 0.3)")
+    rep.add_argument("--m", type=float, default=1.889, help="plant mass (kg), paper: 1.889")
+    rep.add_argument("--c", type=float, default=0.0889, help="plant damping, paper: 0.0889")
+    _common(rep, periods=20)
+    rep.set_defaults(func=_reproduce)
+
+    sw = sub.add_parser("sweep", help="settling period over 1 <= m <= 3, 0 <= c <= 0.2")
+    sw.add_argument("--out", type=Path, required=True, help="output folder (heat map, sweep.json)")
+    sw.add_argument("--grid", type=int, default=11, help="grid points per axis (default 11)")
+    sw.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    sw.add_argument("--start-error", type=float, default=0.3, help="z(0) = (1 + E) z0 (default 0.3)")
+    sw.add_argument("--bounds", choices=("params", "box"), default="params",
+                    help="a, b bounds: from the parameters (paper's) or the box's measured range")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _common(sw, periods=30)
+    sw.set_defaults(func=_sweep)
+
+    rig = sub.add_parser("rig", help="the bench rig of Sec. 4.2-4.3: Fig. 7-8, five seeds")
+    rig.add_argument("--out", type=Path, required=True, help="output folder")
+    rig.add_argument("--duration", type=float, default=30.0, help="trial length (s, default 30)")
+    rig.add_argument("--seeds", type=int, default=5, help="trials per mass (default 5)")
+    rig.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    rig.add_argument("--springs", action="store_true", help="model the two 1.13 N/m springs")
+    rig.add_argument("--params", type=Path, help="JSON object overriding the defaults")
+    rig.add_argument("--formulation", choices=tuple(_FORMULATIONS), help="override the formulation")
+    rig.set_defaults(func=_rig)
+
+
+def _common(p: argparse.ArgumentParser, periods: int | bool) -> None:
+    p.add_argument("--params", type=Path, help="JSON object overriding the default parameters")
+    p.add_argument("--formulation", choices=tuple(_FORMULATIONS), help="override the formulation")
+    p.add_argument("--t-s", dest="t_s", type=float, help="override the pulse duration t_s (s)")
+    p.add_argument("--energy-mass", choices=("model", "plant"), default="model",
+                   help="mass in E: m_hat (firmware, default) or the plant's m (paper Sec. 3.4.2)")
+    if periods:
+        p.add_argument("--periods", type=int, default=int(periods), help=f"swing periods (default {periods})")
+
+
+def _params(args: argparse.Namespace) -> Params:
+    from legswing.host.analysis.replay import ReplayInputError, load_params
+
+    try:
+        p = load_params(args.params)
+    except ReplayInputError as exc:
+        raise UserError(str(exc)) from None
+    if getattr(args, "formulation", None):
+        p = dataclasses.replace(p, formulation=_FORMULATIONS[args.formulation])
+    if getattr(args, "t_s", None) is not None:
+        p = dataclasses.replace(p, t_s=args.t_s)
+    status = validate(p)
+    if status != ParamStatus.OK:
+        raise UserError(f"parameter set rejected: {ParamStatus(status).name}")
+    return p
+
+
+def _positive(value: float, name: str) -> None:
+    if not (value > 0) or not math.isfinite(value):
+        raise UserError(f"{name} must be a positive number, got {value}")
+
+
+def _linearize(args: argparse.Namespace) -> int:
+    from legswing.sim.linearize import linearize_report
+
+    if args.box_grid < 2:
+        raise UserError("--box-grid must be at least 2")
+    report = linearize_report(_params(args), args.energy_mass, args.box_grid)
+    if args.json:
+        print(json.dumps(report, indent=1))
+    else:
+        print(format_linearize(report))
+    return 0
+
+
+def format_linearize(r: dict[str, Any]) -> str:
+    """The linearisation beside the paper's Sec. 4.1 constants."""
+    paper = r["paper"]
+    lines = [
+        f"E0 = {r['E0']:.6g} J (paper {paper['E0']})   U0 = {r['U0']:.3g} N m (paper 0)   "
+        f"t_s = {r['t_s']:g} s   E uses the {r['energy_mass']} mass",
+        f"{'':22}{'measured':>24}{'paper':>20}",
+    ]
+    for name in ("1Mo", "2Mo"):
+        m, pm = r["models"][name], paper[name]
+        lines += [
+            f"{name} a{'':17}{m['a']:>24.6f}{pm['a']:>20}",
+            f"{name} b{'':17}{m['b']:>24.6f}{pm['b']:>20}",
+            f"{name} a bounds{'':10}{_pair(m['a_bounds']):>24}{_pair(pm['a_bounds']):>20}",
+            f"{name} b bounds{'':10}{_pair(m['b_bounds']):>24}{_pair(pm['b_bounds']):>20}",
+        ]
+    m = r["models"]["2Mo"]
+    lines.append(f"2Mo b3 (second half)    {m['b3']:>24.6f}{-paper['2Mo']['b']:>20}")
+    t = r["true_plant"]
+    lines.append(
+        f"true plant m={t['m']}, c={t['c']}: 1Mo a={t['1Mo']['a']:.4f} b={t['1Mo']['b']:.4f} "
+        f"U0={t['1Mo']['U0']:.4f}; 2Mo a={t['2Mo']['a']:.4f} b={t['2Mo']['b']:.4f} U0={t['2Mo']['U0']:.4f}"
+    )
+    lines.append(f"t_s at which the nominal b equals the paper's 0.1546: {r['t_s_for_paper_b']:.5f} s")
+    return "\n".join(lines)
+
+
+def _pair(v: list[float]) -> str:
+    return f"[{v[0]:.4f}, {v[1]:.4f}]"
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from legswing.sim.reproduce import ReproduceConfig, reproduce
+
+    _positive(args.m, "--m")
+    if not (args.c >= 0):
+        raise UserError(f"--c must be >= 0, got {args.c}")
+    if args.periods < 1:
+        raise UserError("--periods must be at least 1")
+    config = ReproduceConfig(
+        _params(args), m=args.m, c=args.c, periods=args.periods,
+        start_error=args.start_error, energy_mass=args.energy_mass,
+    )
+    result = reproduce(args.out, config)
+    print(f"{'variant':14} {'mode':9} {'settle_2':>8} {'settle_10':>9} {'final %':>9}")
+    for variant, modes in result.items():
+        for mode, entry in modes.items():
+            print(
+                f"{variant:14} {mode:9} {_cell(entry['settle_2']):>8} {_cell(entry['settle_10']):>9} "
+                f"{entry['error_pct'][-1]:>9.3f}"
+            )
+    print(f"wrote {args.out}/summary.json and figures fig4a-d, fig5a-c")
+    return 0
+
+
+def _cell(v: int | None) -> str:
+    return "-" if v is None else str(v)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from legswing.sim.linearize import box_bounds, with_bounds
+    from legswing.sim.sweep import SweepConfig, default_grid, format_table, heatmap, run_sweep
+
+    if args.grid < 1 or args.periods < 1:
+        raise UserError("--grid and --periods must be at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    params = _params(args)
+    if args.bounds == "box":
+        params = with_bounds(params, box_bounds(params, energy_mass=args.energy_mass))
+    config = SweepConfig(params, periods=args.periods, start_error=args.start_error,
+                         energy_mass=args.energy_mass)
+    result = run_sweep(config, *default_grid(args.grid), workers=args.workers,
+                       progress=not args.no_progress)
+    print(format_table(result))
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = heatmap(result, args.out / "sweep_settle_2.png")
+    rows = [dataclasses.asdict(p) for p in result.points]
+    (args.out / "sweep.json").write_text(json.dumps({"periods": args.periods, "points": rows}, indent=1) + "\n")
+    print(f"wrote {path} and {args.out / 'sweep.json'}")
+    return 0
+
+
+def _rig(args: argparse.Namespace) -> int:
+    from legswing.sim.plant import RigConfig
+    from legswing.sim.rig import RIG_MASSES, RigSetup, plot_rig, run_rig, summarize
+
+    _positive(args.duration, "--duration")
+    if args.seeds < 2:
+        raise UserError("--seeds must be at least 2 (a standard deviation needs two trials)")
+    setup = RigSetup(rig=RigConfig(springs=args.springs), base=_params(args), duration_s=args.duration)
+    trials = run_rig(setup, RIG_MASSES, tuple(range(args.seeds)), workers=args.workers)
+    summary = summarize(trials)
+    paths = plot_rig(trials, args.out)
+    (args.out / "rig_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"{'case':22} {'mean |error| last 10 swings':>28} {'torque sd':>10}  a/b at the end")
+    for key, entry in summary.items():
+        gains = " ".join(f"{g:.2f}" for g in entry["gain_final"])
+        print(f"{key:22} {entry['tail_abs_error_pct']:>27.2f}% {entry['tail_torque_sd']:>10.3f}  {gains}")
+    print("wrote " + ", ".join(str(p) for p in paths) + f", {args.out / 'rig_summary.json'}")
+    return 0

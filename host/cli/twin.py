@@ -1,0 +1,49 @@
+"""``legswing twin``: the firmware's own code swinging a simulated pendulum."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from legswing.host.errors import UserError
+from legswing.host.twin.twin import PLANTS, SPEEDS, TwinError, TwinOptions, format_result, run_twin
+from legswing.sim.reference.params import VARIANT_NAMES
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    p = subparsers.add_parser(
+        "twin",
+        help="run the firmware against a simulated pendulum and record it like the rig",
+        description="The firmware's loop compiled natively swings a simulated pendulum; its "
+        "telemetry goes through a pseudo-terminal into `legswing log`, parameters and start "
+        "travel as the host's commands. Prints a summary, writes the plots, verifies the run.",
+    )
+    p.add_argument("--variant", choices=list(VARIANT_NAMES), default="1Mo-1Me-1Ad")
+    p.add_argument("--fixed", dest="adaptive", action="store_false",
+                   help="non-adaptive controller (fixed a, b)")
+    p.add_argument("--plant", choices=PLANTS, default="paper",
+                   help="paper: Sec. 4.1 point mass (m 1.889, c 0.0889); rig: Sec. 4.2 bench")
+    p.add_argument("--mass", type=float, help="paper: pendulum mass (kg); rig: added mass (kg)")
+    p.add_argument("--damping", type=float, help="viscous damping c (N*m*s/rad)")
+    p.add_argument("--swings", type=int, default=20, help="full swings to run (default 20)")
+    p.add_argument("--speed", choices=SPEEDS, default="max",
+                   help="max: as fast as possible; realtime: paced to the wall clock")
+    p.add_argument("--seed", type=int, default=0, help="IMU noise seed")
+    p.add_argument("--noise", type=float,
+                   help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
+    p.add_argument("--out", type=Path, default=Path("runs"),
+                   help="folder that receives the run folder (default ./runs)")
+    p.set_defaults(func=_main)
+
+
+def _main(args: argparse.Namespace) -> int:
+    opts = TwinOptions(variant=args.variant, plant=args.plant, mass=args.mass,
+                       damping=args.damping, swings=args.swings, speed=args.speed,
+                       seed=args.seed, adaptive=args.adaptive, noise=args.noise)
+    try:
+        result = run_twin(opts, args.out, progress=sys.stderr)
+    except TwinError as exc:
+        raise UserError(str(exc)) from None
+    print(format_result(result))
+    return 0 if result.verify_ok else 1

@@ -1,0 +1,237 @@
+"""Commands to the firmware: parameters, start, stop, e-stop, clear faults.
+
+Each function sends one command frame and waits for the reply whose
+``req_seq`` is that command's sequence number. If a ``legswing log`` is
+recording the port, the command goes through its relay socket
+(:mod:`legswing.host.device.relay`); otherwise the port is opened directly. A rejected
+value, a refused command or no reply within ``timeout`` raises
+:class:`CommandError` with a one-line reason.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import serial
+from legswing.host.device import relay as control
+from legswing.host.device.port import DEFAULT_BAUD, PortError, open_port
+from legswing.host.wire import codec as P
+
+TIMEOUT_S = 1.0
+_U8_PARAMS = {name for name, kind in P.PARAMS if kind == "U8"}
+
+
+class CommandError(RuntimeError):
+    """The firmware rejected a command or did not answer; the message says which."""
+
+
+@dataclass(frozen=True)
+class Reply:
+    message: Any  # the reply message (ParamValue, ParamAll, Ack, Identity, Config)
+    via: str  # "logger" (relay socket) or "port"
+
+
+def _new_seq() -> int:
+    return int.from_bytes(os.urandom(4), "little")
+
+
+def _matches(reply: P.Message, seq: int, cmd_type: int) -> bool:
+    if getattr(reply, "req_seq", None) != seq:
+        return False
+    if isinstance(reply, (P.Ack, P.Nack)):
+        return bool(reply.req_type == cmd_type)
+    return True
+
+
+def _name(msg: P.Message) -> str:
+    return type(msg).__name__
+
+
+def request(port: str, msg: P.Message, timeout: float = TIMEOUT_S,
+            baudrate: int = DEFAULT_BAUD) -> Reply:
+    """Send ``msg`` and return the firmware's reply to it."""
+    seq = _new_seq()
+    frame = P.encode_frame(msg, seq=seq)
+    conn = control.connect(port)
+    if conn is not None:
+        with conn:
+            reply = _via_socket(conn, frame, seq, msg, timeout)
+        via = "logger"
+    else:
+        try:
+            ser = open_port(port, baudrate)
+        except PortError as exc:
+            raise CommandError(str(exc)) from None
+        try:
+            reply = _via_port(ser, frame, seq, msg, timeout)
+        finally:
+            ser.close()
+        via = "port"
+    if isinstance(reply, P.Nack):
+        raise CommandError(f"firmware refused {_name(msg)}: "
+                           f"{P.NackReason(reply.reason).name.lower()}")
+    return Reply(reply, via)
+
+
+def _timeout(msg: P.Message, port_desc: str, timeout: float) -> CommandError:
+    return CommandError(f"no reply to {_name(msg)} from {port_desc} within {timeout:g} s "
+                        "(is the legswing firmware running there?)")
+
+
+def _via_socket(conn: socket.socket, frame: bytes, seq: int, msg: P.Message,
+                timeout: float) -> P.Message:
+    conn.sendall(frame)
+    return await_relay_reply(conn, seq, msg, timeout)
+
+
+def await_relay_reply(conn: socket.socket, seq: int, msg: P.Message,
+                      timeout: float) -> P.Message:
+    """The reply to command ``msg`` (sent with ``seq``) from a logger's relay socket."""
+    dec = P.FrameDecoder()
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        conn.settimeout(left)
+        try:
+            data = conn.recv(4096)
+        except TimeoutError:
+            break
+        if not data:
+            raise CommandError("the logger closed the relay socket before the reply came")
+        for reply in dec.feed(data):
+            if _matches(reply, seq, msg.TYPE):
+                return reply
+    raise _timeout(msg, "the device (through the running logger)", timeout)
+
+
+def _via_port(ser: Any, frame: bytes, seq: int, msg: P.Message, timeout: float) -> P.Message:
+    try:
+        ser.reset_input_buffer()
+        ser.write(frame)
+        ser.flush()
+    except (serial.SerialException, OSError) as exc:
+        raise CommandError(f"cannot write to {ser.name}: {exc}") from None
+    dec = P.FrameDecoder()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            waiting = ser.in_waiting
+            data = ser.read(waiting if waiting > 0 else 1)
+        except (serial.SerialException, OSError) as exc:
+            raise CommandError(f"reading {ser.name}: {exc}") from None
+        for reply in dec.feed(data):
+            if _matches(reply, seq, msg.TYPE):
+                return reply
+    raise _timeout(msg, ser.name, timeout)
+
+
+# ---------------------------------------------------------------- values
+
+
+def parse_value(name: str, text: str) -> float:
+    """A parameter value from the command line; ValueError says why not."""
+    if name == "variant" and text in P.VARIANTS:
+        return float(P.VARIANTS[text])
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{name}: {text!r} is not a number") from None
+    if name in _U8_PARAMS and not value.is_integer():
+        raise ValueError(f"{name} takes an integer, got {text!r}")
+    return value
+
+
+def format_value(name: str, value: float) -> str:
+    if name in _U8_PARAMS and float(value).is_integer():
+        return str(int(value))
+    return repr(value)
+
+
+def get_param(port: str, name: str, timeout: float = TIMEOUT_S) -> float:
+    pid = P.param_id(name)
+    reply = request(port, P.GetParam(id=pid), timeout).message
+    if not isinstance(reply, P.ParamValue) or reply.status != P.ParamStatus.OK:
+        status = getattr(reply, "status", None)
+        raise CommandError(f"get {name} failed: "
+                           f"{P.param_status_name(status) if status is not None else reply}")
+    return float(reply.value)
+
+
+def get_all_params(port: str, timeout: float = TIMEOUT_S) -> dict[str, float]:
+    reply = request(port, P.GetAllParams(), timeout).message
+    if not isinstance(reply, P.ParamAll):
+        raise CommandError(f"unexpected reply {_name(reply)} to GetAllParams")
+    return {P.param_name(i): v for i, v in enumerate(reply.values)}
+
+
+def set_param(port: str, name: str, value: float, timeout: float = TIMEOUT_S) -> float:
+    """Set a parameter; returns the value now in force, raises if rejected."""
+    pid = P.param_id(name)
+    reply = request(port, P.SetParam(id=pid, value=value), timeout).message
+    if not isinstance(reply, P.ParamValue):
+        raise CommandError(f"unexpected reply {_name(reply)} to SetParam")
+    if reply.status != P.ParamStatus.OK:
+        raise CommandError(
+            f"set {name} = {format_value(name, value)} rejected: "
+            f"{P.param_status_name(reply.status)} (unchanged: {format_value(name, reply.value)})")
+    return float(reply.value)
+
+
+def _core_command(port: str, msg: P.Message, timeout: float) -> P.Ack:
+    reply = request(port, msg, timeout).message
+    if not isinstance(reply, P.Ack):
+        raise CommandError(f"unexpected reply {_name(reply)} to {_name(msg)}")
+    if reply.status != P.CommandStatus.OK:
+        reason = P.CommandStatus(reply.status).name.lower()
+        hint = {"faulted": " (latched errors: run `legswing clear` first)",
+                "invalid_params": " (the parameter set does not validate)",
+                "running": " (a trial is already running)"}.get(reason, "")
+        raise CommandError(f"{_name(msg).lower()} rejected: {reason}{hint}")
+    return reply
+
+
+def start(port: str, timeout: float = TIMEOUT_S) -> P.Ack:
+    return _core_command(port, P.Start(), timeout)
+
+
+def stop(port: str, timeout: float = TIMEOUT_S) -> P.Ack:
+    return _core_command(port, P.Stop(), timeout)
+
+
+def estop(port: str, timeout: float = TIMEOUT_S) -> P.Ack:
+    return _core_command(port, P.Estop(), timeout)
+
+
+def clear_faults(port: str, timeout: float = TIMEOUT_S) -> P.Ack:
+    return _core_command(port, P.ClearFaults(), timeout)
+
+
+def identify(port: str, timeout: float = TIMEOUT_S) -> P.Identity:
+    reply = request(port, P.Identify(), timeout).message
+    if not isinstance(reply, P.Identity):
+        raise CommandError(f"unexpected reply {_name(reply)} to Identify")
+    return reply
+
+
+def load_params(port: str, overrides: dict[str, float | int], timeout: float = TIMEOUT_S
+                ) -> list[tuple[str, float]]:
+    """Bring the firmware to ``overrides`` on top of its current set; the changes sent.
+
+    The firmware validates the whole set after each single change, so the
+    changes go in an order in which every step is valid (host/device/param_plan.py).
+    """
+    from legswing.host.device.param_plan import plan_changes
+    from legswing.sim.reference.params import params_from_mapping, params_from_values, validate
+
+    current = params_from_values(list(get_all_params(port, timeout).values()))
+    target = params_from_mapping(overrides, base=current)
+    status = validate(target)
+    if status != 0:
+        raise CommandError(f"the parameter set would be rejected: {status.name.lower()}")
+    plan = plan_changes(current, target)
+    for name, value in plan:
+        set_param(port, name, value, timeout)
+    return plan

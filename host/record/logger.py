@@ -1,0 +1,240 @@
+"""``legswing log``: record the firmware's 200 Hz telemetry into a run folder.
+
+Sequence: open the port, start the relay socket (so a second logger on the
+same port fails at once and command clients can reach the device), check
+the firmware's identity and protocol version, read every parameter and the
+hardware configuration, then record until Ctrl-C, SIGTERM or ``duration``.
+Bytes read during the handshake are recorded too, so the run starts with
+the replies that fill its sidecar.
+
+A vanished port (cable pulled, twin restarted) is reopened every 0.2 s and
+the run continues; the gap is written to the sidecar with the row where it
+began. After a reopen or a telemetry sequence gap the parameters are read
+again (``param_snapshots``), so ``verify`` knows them past the gap.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from legswing.host.device.port import DEFAULT_BAUD, Link
+from legswing.host.device.relay import RelayServer
+from legswing.host.record.recorder import Recorder
+from legswing.host.record.status import RateMeter, status_line
+from legswing.host.run.folder import create_run_dir
+from legswing.host.wire import codec as P
+
+HANDSHAKE_TIMEOUT_S = 3.0
+_IDENTIFY_RETRY_S = 0.5
+
+
+class LoggerError(RuntimeError):
+    """The logger cannot start; the message says why and what to check."""
+
+
+@dataclass(frozen=True)
+class Handshake:
+    identity: P.Identity
+    params: P.ParamAll | None
+    pending: bytes  # everything read so far, to be recorded
+
+
+@dataclass(frozen=True)
+class LogSummary:
+    run: Path
+    reason: str
+    seconds: float
+    rows: int
+    frames: int
+    dropped: int
+    bad_frames: int
+    crc_errors: int
+    resyncs: int
+    gaps: int
+
+
+class _CommandSeq:
+    """Sequence numbers of the logger's own commands (command stream)."""
+
+    def __init__(self) -> None:
+        self.next = int.from_bytes(os.urandom(4), "little")
+
+    def frame(self, msg: P.Message) -> bytes:
+        seq = self.next
+        self.next = (self.next + 1) & 0xFFFFFFFF
+        return P.encode_frame(msg, seq=seq)
+
+
+def handshake(link: Link, seqs: _CommandSeq, timeout: float = HANDSHAKE_TIMEOUT_S) -> Handshake:
+    """Identify the firmware and read its parameters; LoggerError if it does not answer."""
+    dec = P.FrameDecoder()
+    pending = bytearray()
+    identity: P.Identity | None = None
+    params: P.ParamAll | None = None
+    start = time.monotonic()
+    last_ask = -1.0
+    link.write(seqs.frame(P.GetConfig()))
+    while (now := time.monotonic()) - start < timeout:
+        if now - last_ask >= _IDENTIFY_RETRY_S:
+            # asked again: the first bytes after opening a port can be lost
+            if identity is None:
+                link.write(seqs.frame(P.Identify()))
+            if params is None:
+                link.write(seqs.frame(P.GetAllParams()))
+            last_ask = now
+        data = link.read()
+        pending += data
+        for msg in dec.feed(data):
+            if isinstance(msg, P.Identity):
+                identity = msg
+            elif isinstance(msg, P.ParamAll):
+                params = msg
+        if identity is not None and params is not None:
+            break
+    if identity is None:
+        st = dec.stats
+        if st.version_errors:
+            raise LoggerError(f"{link.url}: the firmware speaks another protocol version than "
+                              f"this host (v{P.PROTOCOL_VERSION}); flash a matching build")
+        if st.bytes == 0:
+            raise LoggerError(f"{link.url}: no data within {timeout:g} s "
+                              "(is the legswing firmware running there?)")
+        raise LoggerError(f"{link.url}: {st.bytes} bytes ({st.frames} frames) but no "
+                          f"identification reply within {timeout:g} s")
+    if identity.protocol_version != P.PROTOCOL_VERSION:
+        raise LoggerError(f"{link.url}: firmware protocol v{identity.protocol_version}, "
+                          f"this host speaks v{P.PROTOCOL_VERSION}")
+    return Handshake(identity, params, bytes(pending))
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM ends the run like Ctrl-C (files closed, sidecar final)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def log(
+    port: str,
+    out: Path,
+    *,
+    raw: bool = False,
+    baudrate: int = DEFAULT_BAUD,
+    duration: float | None = None,
+    status: TextIO | None = None,
+    status_every: float | None = None,
+    handshake_timeout: float = HANDSHAKE_TIMEOUT_S,
+    stop: threading.Event | None = None,
+    host_time: bool = True,
+) -> LogSummary:
+    """Record ``port`` into a new run folder under ``out`` until stopped.
+
+    ``host_time=False`` leaves the ``host_s`` column empty: for a source whose
+    clock is simulated (the twin at ``--speed max``) the arrival time says
+    nothing about the device, and without it the same input gives the same
+    ``ticks.csv`` byte for byte.
+    """
+    link = Link(port, baudrate)
+    link.open()
+    try:
+        relay = RelayServer(port)
+    except Exception:
+        link.close()
+        raise
+    seqs = _CommandSeq()
+    try:
+        with sigterm_as_interrupt():
+            hs = handshake(link, seqs, handshake_timeout)
+            run = create_run_dir(out)
+            rec = Recorder(run, source=f"log {port}", raw_capture=raw)
+            rec.reply_listeners.append(relay.broadcast)
+            t0 = time.monotonic()
+            rec.feed(hs.pending, 0.0)
+            reason = _record(link, relay, rec, seqs, t0, duration, status, status_every, stop,
+                             host_time)
+            rec.sidecar["gaps"] = _gaps_json(link, rec)
+            rec.close(reason)
+            return _summary(rec, reason, time.monotonic() - t0, link)
+    finally:
+        relay.close()
+        link.close()
+
+
+def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0: float,
+            duration: float | None, status: TextIO | None, status_every: float | None,
+            stop: threading.Event | None, host_time: bool = True) -> str:
+    tty = status is not None and status.isatty()
+    every = status_every if status_every is not None else (0.5 if tty else 5.0)
+    meter = RateMeter()
+    meter.add(t0, rec.telemetry_frames)
+    next_status = t0 + every
+    gaps_seen = 0
+    seq_gaps_seen = 0
+    try:
+        while True:
+            now = time.monotonic()
+            if duration is not None and now - t0 >= duration:
+                return "duration reached"
+            if stop is not None and stop.is_set():
+                return "stopped"
+            was_up = link.up
+            data = link.read()
+            now = time.monotonic()
+            rec.feed(data, now - t0 if host_time else None)
+            for frame in relay.poll():
+                link.write(frame)
+            if len(link.gaps) != gaps_seen or (link.up and not was_up):
+                if len(link.gaps) > gaps_seen:
+                    for g in link.gaps[gaps_seen:]:
+                        g.row = rec.csv.rows
+                gaps_seen = len(link.gaps)
+                rec.sidecar["gaps"] = _gaps_json(link, rec)
+                rec.write_sidecar()
+                if link.up:  # reopened: the firmware may have rebooted meanwhile
+                    link.write(seqs.frame(P.Identify()))
+                    link.write(seqs.frame(P.GetAllParams()))
+            if rec.seq_gaps != seq_gaps_seen:
+                seq_gaps_seen = rec.seq_gaps
+                link.write(seqs.frame(P.GetAllParams()))
+            rec.service(now)
+            if status is not None and now >= next_status:
+                next_status = now + every
+                meter.add(now, rec.telemetry_frames)
+                snap = rec.refresh_status()
+                snap.link_up = link.up
+                line = status_line(snap, meter.rate())
+                status.write(("\r\x1b[K" + line) if tty else line + "\n")
+                status.flush()
+    except KeyboardInterrupt:
+        return "interrupted"
+    finally:
+        if status is not None and tty:
+            status.write("\n")
+
+
+def _gaps_json(link: Link, rec: Recorder) -> list[dict[str, Any]]:
+    return [g.as_json() for g in link.gaps]
+
+
+def _summary(rec: Recorder, reason: str, seconds: float, link: Link) -> LogSummary:
+    st = rec.decoder.stats
+    return LogSummary(rec.run, reason, seconds, rec.csv.rows, rec.telemetry_frames, rec.dropped,
+                      st.bad_frames, st.crc_errors, st.resyncs, len(link.gaps))

@@ -1,0 +1,228 @@
+"""Turn a byte stream from the device into a run folder, continuously.
+
+One :class:`Recorder` per run, fed by the live logger (``legswing log``) or
+by a raw capture (``legswing decode``): bytes in, CSV rows and sidecar out.
+Replies found in the stream fill the sidecar (Identity -> ``firmware``,
+Config -> ``config``, ParamAll -> ``params`` and ``param_snapshots``), so a
+raw capture, which holds the logger's start-up handshake too, decodes into
+the same sidecar.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import socket
+import sys
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from legswing.host.record.status import Snapshot
+from legswing.host.run.columns import NAMES
+from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_json_atomic
+from legswing.host.run.rows import telemetry_rows
+from legswing.host.run.tickcsv import RawCapture, TickCsv
+from legswing.host.wire import codec as P
+
+SIDECAR_EVERY_S = 1.0
+FORMAT = "legswing-run 1"
+_U8_PARAMS = {name for name, kind in P.PARAMS if kind == "U8"}
+
+ReplyListener = Callable[[P.Message], None]
+
+
+def _version() -> str:
+    try:
+        return metadata.version("legswing")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def param_values(values: list[float]) -> dict[str, float | int]:
+    """ParamAll values (id order) as ``{name: value}``; U8 kinds as int."""
+    out: dict[str, float | int] = {}
+    for pid, v in enumerate(values):
+        name = P.param_name(pid)
+        out[name] = int(v) if name in _U8_PARAMS and float(v).is_integer() else v
+    return out
+
+
+def _fields(msg: P.Message) -> dict[str, Any]:
+    """A reply's payload fields (not the header's seq/t_us, not req_seq)."""
+    d = dataclasses.asdict(msg)
+    for key in ("req_seq", "seq", "t_us"):
+        d.pop(key, None)
+    return d
+
+
+class Recorder:
+    """Writes ``ticks.csv``, ``run.json`` and optionally ``raw.bin`` in ``run``."""
+
+    def __init__(self, run: Path, *, source: str, raw_capture: bool = False,
+                 host_clock: bool = True) -> None:
+        self.run = run
+        self.decoder = P.FrameDecoder()
+        now = time.monotonic()
+        self.csv = TickCsv(run / CSV_NAME, NAMES, now=now)
+        self.raw = RawCapture(run / RAW_NAME, now=now) if raw_capture else None
+        self.status = Snapshot()
+        self.reply_listeners: list[ReplyListener] = []
+        self.telemetry_frames = 0
+        self.dropped = 0  # telemetry frames missing (sequence gaps)
+        self.seq_gaps = 0
+        self.restarts = 0  # telemetry seq went backwards: the firmware rebooted
+        self._last_seq: int | None = None
+        self._z0: float | None = None
+        self._variant = 0
+        self._last_sidecar = now
+        started = time.time()
+        self.sidecar: dict[str, Any] = {
+            "format": FORMAT,
+            "source": source,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(started)),
+            "started_unix": started if host_clock else None,
+            "host": {
+                "hostname": socket.gethostname(),
+                "platform": platform.platform(),
+                "python": sys.version.split()[0],
+                "legswing": _version(),
+                "pid": os.getpid(),
+            },
+            "protocol_version": P.PROTOCOL_VERSION,
+            "files": {"csv": CSV_NAME, "raw": RAW_NAME if raw_capture else None},
+            "firmware": None,
+            "config": None,
+            "params": None,
+            "param_snapshots": [],
+            "counters": {},
+            "gaps": [],
+            "ended": None,
+        }
+        self.write_sidecar()
+
+    # ------------------------------------------------------------ input
+    def feed(self, data: bytes, host_s: float | None) -> None:
+        if not data:
+            return
+        if self.raw is not None:
+            self.raw.write(data)
+        for msg in self.decoder.feed(data):
+            if isinstance(msg, P.Telemetry):
+                self._telemetry(msg, host_s)
+            else:
+                self._reply(msg)
+
+    def _telemetry(self, msg: P.Telemetry, host_s: float | None) -> None:
+        self.telemetry_frames += 1
+        if self._last_seq is not None:
+            missing = (msg.seq - self._last_seq - 1) & 0xFFFFFFFF
+            if missing >= 1 << 31:
+                self.restarts += 1
+            elif missing:
+                self.seq_gaps += 1
+                self.dropped += missing
+        self._last_seq = msg.seq
+        self._track_param_ops(msg)
+        rows = telemetry_rows(msg, host_s)
+        self.csv.write_rows(rows)
+        st = self.status
+        st.frames = self.telemetry_frames
+        st.rows = self.csv.rows
+        st.mode = msg.mode
+        st.errors = msg.errors
+        m = 0 if self._variant == 0 else 1
+        st.a, st.b = msg.a[m], msg.b[m]
+        for d in msg.decisions:
+            if d.event != 0 and self._z0:
+                st.last_error_pct = 100.0 * (d.z - self._z0) / self._z0
+
+    def _track_param_ops(self, msg: P.Telemetry) -> None:
+        """Keep sidecar "params" the set in force: accepted set_param ops update it."""
+        params = self.sidecar["params"]
+        if params is None:
+            return
+        changed = False
+        for c in msg.cmds:
+            if c.op == P.Op.SET_PARAM and c.status == 0:
+                name = P.param_name(c.param_id)
+                params[name] = int(c.value) if name in _U8_PARAMS else c.value
+                changed = True
+        if changed:
+            self._set_in_force(params)
+
+    def _set_in_force(self, values: dict[str, float | int]) -> None:
+        self.sidecar["params"] = values
+        z0 = values.get("z0")
+        self._z0 = float(z0) if z0 is not None else None
+        self._variant = int(values.get("variant", 0))
+
+    def _reply(self, msg: P.Message) -> None:
+        if isinstance(msg, P.Identity):
+            ident = _fields(msg)
+            self.sidecar["firmware"] = ident
+        elif isinstance(msg, P.Config):
+            self.sidecar["config"] = _fields(msg)
+        elif isinstance(msg, P.ParamAll):
+            values = param_values(msg.values)
+            snap = {"row": self.csv.rows, "after_seq": self._last_seq, "values": values}
+            self.sidecar["param_snapshots"].append(snap)
+            self._set_in_force(dict(values))
+        for listener in list(self.reply_listeners):
+            listener(msg)
+
+    # ------------------------------------------------------------ output
+    def counters(self) -> dict[str, Any]:
+        st = self.decoder.stats
+        return {
+            "bytes": st.bytes,
+            "frames": st.frames,
+            "telemetry_frames": self.telemetry_frames,
+            "rows": self.csv.rows,
+            "dropped_frames": self.dropped,
+            "seq_gaps": self.seq_gaps,
+            "firmware_restarts": self.restarts,
+            "bad_frames": st.bad_frames,
+            "cobs_errors": st.cobs_errors,
+            "short_frames": st.short_frames,
+            "crc_errors": st.crc_errors,
+            "version_errors": st.version_errors,
+            "unknown_types": st.unknown_types,
+            "payload_errors": st.payload_errors,
+            "overflows": st.overflows,
+            "resyncs": st.resyncs,
+            "raw_bytes": self.raw.bytes if self.raw is not None else None,
+        }
+
+    def refresh_status(self) -> Snapshot:
+        st = self.decoder.stats
+        s = self.status
+        s.dropped = self.dropped
+        s.crc_errors = st.crc_errors
+        s.damaged = st.bad_frames
+        s.resyncs = st.resyncs
+        s.gaps = len(self.sidecar["gaps"])
+        return s
+
+    def write_sidecar(self) -> None:
+        self.sidecar["counters"] = self.counters()
+        write_json_atomic(self.run / SIDECAR_NAME, self.sidecar)
+
+    def service(self, now: float) -> None:
+        """Flush on schedule (every loop turn, data or not)."""
+        self.csv.service(now)
+        if self.raw is not None:
+            self.raw.service(now)
+        if now - self._last_sidecar >= SIDECAR_EVERY_S:
+            self._last_sidecar = now
+            self.write_sidecar()
+
+    def close(self, reason: str) -> None:
+        self.csv.close()
+        if self.raw is not None:
+            self.raw.close()
+        self.sidecar["ended"] = {"reason": reason, "at": time.time()}
+        self.write_sidecar()

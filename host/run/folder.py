@@ -1,0 +1,98 @@
+"""Run folders: a new directory per recording, never reusing an old one.
+
+Layout of ``DIR/run-YYYYmmdd-HHMMSS-N/``:
+
+- ``ticks.csv``  one row per 1 kHz control tick (see :mod:`legswing.host.run.tickcsv`)
+- ``run.json``   the sidecar: firmware identity, parameters, counters, gaps
+- ``raw.bin``    the bytes exactly as read from the port (``--raw`` only)
+
+``os.mkdir`` is atomic and fails if the name exists, so two loggers started
+in the same second get different folders and an earlier run is never
+touched; every file inside is then opened with ``O_EXCL`` as well.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+CSV_NAME = "ticks.csv"
+SIDECAR_NAME = "run.json"
+RAW_NAME = "raw.bin"
+_MAX_PER_SECOND = 10_000
+
+
+class RunFolderError(RuntimeError):
+    """A run folder cannot be created or read; the message names the path."""
+
+
+def create_run_dir(parent: Path, now: float | None = None) -> Path:
+    """Create and return a fresh ``parent/run-<local time>-<N>`` directory."""
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunFolderError(f"cannot create {parent}: {exc.strerror}") from None
+    if not parent.is_dir():
+        raise RunFolderError(f"{parent} is not a directory")
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now))
+    for n in range(1, _MAX_PER_SECOND + 1):
+        path = parent / f"run-{stamp}-{n}"
+        try:
+            os.mkdir(path)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise RunFolderError(f"cannot create {path}: {exc.strerror}") from None
+        _fsync_dir(parent)
+        return path
+    raise RunFolderError(f"{parent}: more than {_MAX_PER_SECOND} runs in one second")
+
+
+def open_exclusive(path: Path) -> int:
+    """A new file's descriptor; FileExistsError rather than overwrite."""
+    return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Replace ``path`` by ``obj`` as JSON: write a temp file, fsync, rename.
+
+    A reader (or a crash) sees the old file or the new one, never half of
+    one: rename within a directory is atomic on POSIX.
+    """
+    tmp = path.with_name(path.name + ".tmp")
+    data = json.dumps(obj, indent=2, sort_keys=False, allow_nan=True).encode() + b"\n"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    try:
+        os.write(fd, data)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(tmp, path)
+
+
+def read_sidecar(run: Path) -> dict[str, Any]:
+    """The parsed ``run.json`` of a run folder."""
+    path = run / SIDECAR_NAME
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except FileNotFoundError:
+        raise RunFolderError(f"{run} is not a run folder (no {SIDECAR_NAME})") from None
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(f"cannot read {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise RunFolderError(f"{path}: not a JSON object")
+    return data
+
+
+def _fsync_dir(path: Path) -> None:
+    # The new directory entry itself survives a power cut only once its
+    # parent is synced.
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

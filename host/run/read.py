@@ -1,0 +1,77 @@
+"""Read a run folder back: the tick CSV as exact Python values, plus the sidecar.
+
+``verify`` needs every float bit for bit, so cells are parsed with
+``float()`` / ``int()`` (the inverse of the writer's ``repr``), and an empty
+cell stays ``None`` ("not reported on this tick").
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from legswing.host.run.columns import COLUMN_KINDS
+from legswing.host.run.folder import CSV_NAME, RunFolderError, read_sidecar
+
+Value = int | float | None
+
+
+@dataclass
+class Run:
+    path: Path
+    sidecar: dict[str, Any]
+    columns: dict[str, list[Value]]
+
+    @property
+    def rows(self) -> int:
+        return len(next(iter(self.columns.values()), []))
+
+    def array(self, name: str) -> npt.NDArray[np.float64]:
+        """A column as float64 with NaN for empty cells (for plotting only)."""
+        return np.array([np.nan if v is None else float(v) for v in self.columns[name]],
+                        dtype=np.float64)
+
+
+def _parser(kind: str) -> Any:
+    return float if kind == "f" else int
+
+
+def read_run(path: Path) -> Run:
+    """The run at ``path``; RunFolderError naming the file and line if malformed."""
+    if not path.is_dir():
+        raise RunFolderError(f"{path} is not a run folder")
+    sidecar = read_sidecar(path)
+    csv_path = path / CSV_NAME
+    try:
+        with csv_path.open(newline="") as handle:
+            text = handle.read()
+    except OSError as exc:
+        raise RunFolderError(f"cannot read {csv_path}: {exc.strerror}") from None
+    if not text.endswith("\n"):
+        # A logger killed mid-write can leave the last line cut short: the
+        # rows before it are whole (each was written with its newline).
+        text = text[: text.rfind("\n") + 1]
+    reader = csv.reader(text.splitlines())
+    header = next(reader, None)
+    if header is None:
+        raise RunFolderError(f"{csv_path}: empty file (no header)")
+    unknown = [h for h in header if h not in COLUMN_KINDS]
+    if unknown:
+        raise RunFolderError(f"{csv_path}: unknown column(s) {', '.join(unknown)}")
+    parsers = [_parser(COLUMN_KINDS[h]) for h in header]
+    cols: list[list[Value]] = [[] for _ in header]
+    for line, row in enumerate(reader, start=2):
+        if len(row) != len(header):
+            raise RunFolderError(f"{csv_path} line {line}: {len(row)} fields, "
+                                 f"header has {len(header)}")
+        try:
+            values = [parse(cell) if cell != "" else None for parse, cell in zip(parsers, row, strict=True)]
+        except ValueError:
+            raise RunFolderError(f"{csv_path} line {line}: not a number") from None
+        for col, v in zip(cols, values, strict=True):
+            col.append(v)
+    return Run(path, sidecar, dict(zip(header, cols, strict=True)))

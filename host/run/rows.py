@@ -1,0 +1,78 @@
+"""Telemetry frame -> CSV rows: the one mapping of the wire onto ticks.csv.
+
+See host/run/columns.py for which cells each row fills.
+"""
+
+from __future__ import annotations
+
+from legswing.host.run.columns import INDEX, NAMES
+from legswing.host.run.tickcsv import Cell
+from legswing.host.wire import codec as P
+
+_N = len(NAMES)
+_I = INDEX
+_DECISION_FIELDS = ("event_lag", "z", "pred_error", "u_cmd", "u_applied")
+
+
+def telemetry_rows(msg: P.Telemetry, host_s: float | None) -> list[list[Cell]]:
+    """One row per tick of ``msg``, oldest first (see telemetry_columns)."""
+    rows: list[list[Cell]] = []
+    for k, t in enumerate(msg.ticks):
+        row: list[Cell] = [None] * _N
+        row[0] = host_s
+        row[1] = msg.seq
+        row[2] = k
+        row[3] = t.t_us
+        row[4] = t.theta
+        row[5] = t.omega
+        row[6] = t.fresh
+        row[7] = t.hw_faults
+        row[_I["event"]] = 0
+        row[_I["acted"]] = 0
+        row[_I["adapted"]] = 0
+        rows.append(row)
+    n = len(rows)
+    for c in msg.cmds:
+        if c.tick < n:
+            row = rows[c.tick]
+            row[_I["op"]] = c.op
+            row[_I["op_param"]] = c.param_id
+            row[_I["op_value"]] = c.value
+            row[_I["op_status"]] = c.status
+    # The snapshot first, so that a decision on the last tick (the same
+    # core Output) is what the row shows if the two ever disagreed.
+    last = rows[-1] if rows else None
+    if last is not None:
+        _put_estimates(last, msg.a, msg.b, msg.c)
+        last[_I["u_cmd"]] = msg.u_cmd
+        last[_I["u_applied"]] = msg.u_applied
+        last[_I["theta_f"]] = msg.theta_f
+        last[_I["omega_f"]] = msg.omega_f
+        last[_I["mode"]] = msg.mode
+        last[_I["errors"]] = msg.errors
+        last[_I["app_flags"]] = msg.app_flags
+        last[_I["motor_torque"]] = msg.motor_torque
+        last[_I["motor_cmds"]] = msg.motor_cmds
+        last[_I["loop_max_us"]] = msg.loop_max_us
+        last[_I["overruns"]] = msg.overruns
+        last[_I["imu_samples"]] = msg.imu_samples
+        last[_I["imu_errors"]] = msg.imu_errors
+        last[_I["tx_dropped"]] = msg.tx_dropped
+    for d in msg.decisions:
+        if d.tick < n:
+            row = rows[d.tick]
+            row[_I["event"]] = d.event
+            row[_I["acted"]] = d.acted
+            row[_I["adapted"]] = d.adapted
+            for name in _DECISION_FIELDS:
+                row[_I[name]] = getattr(d, name)
+            _put_estimates(row, d.a, d.b, d.c)
+    return rows
+
+
+def _put_estimates(row: list[Cell], a: list[float], b: list[float], c: list[float]) -> None:
+    base = _I["a1"]
+    for m in range(3):
+        row[base + 3 * m] = a[m]
+        row[base + 3 * m + 1] = b[m]
+        row[base + 3 * m + 2] = c[m]

@@ -1,0 +1,1 @@
+"""The twin: the firmware's own loop swinging a simulated pendulum, logged through a pty."""

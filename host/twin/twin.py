@@ -1,0 +1,518 @@
+"""The twin: the firmware's own loop swinging a simulated pendulum, logged through a pty.
+
+The device is ``legswing._native.Firmware``: the firmware's app loop (core,
+protocol, command parser, ODrive driver) compiled natively, with simulated
+IMU, USB link, clock and ODrive behind the interfaces the Teensy uses. It
+is stepped in lockstep with a plant from ``sim/``; time is simulated, never
+read from the wall clock. Its telemetry bytes go into a pseudo-terminal,
+where an ordinary ``legswing log`` process records them, and the parameter
+and start/stop commands travel the way a user's would: through the
+logger's relay socket, the pty, and the firmware's command parser.
+
+Determinism: while the twin talks to the host, simulated time advances only
+when a host frame arrives (one frame per tick), so every command reaches the
+firmware at the same tick in every run. The same options and seed therefore
+give the same device bytes (``raw.bin``) and, at ``--speed max`` (logged
+without host times), the same ``ticks.csv``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import math
+import os
+import select
+import signal
+import subprocess
+import sys
+import termios
+import time
+import tty
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+from legswing.host.device import relay as control
+from legswing.host.device.commands import CommandError, await_relay_reply
+from legswing.host.device.param_plan import plan_changes
+from legswing.host.wire import codec as P
+from legswing.sim.imu import ImuConfig, ImuModel
+from legswing.sim.motor import MotorConfig
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.plant import RigConfig, TickPlant
+from legswing.sim.reference.params import (
+    VARIANT_NAMES,
+    Params,
+    params_from_mapping,
+    params_from_values,
+    validate,
+)
+from legswing.sim.rig import rig_params
+
+PLANTS = ("paper", "rig")
+SPEEDS = ("max", "realtime")
+PAPER_MASS = 1.889  # kg, true plant of paper Sec. 4.1
+PAPER_DAMPING = 0.0889  # N*m*s/rad, paper Sec. 4.1
+PAPER_START_ERROR = 0.30  # the paper's simulations start at +30 % energy error
+PAPER_NOISE = 0.2  # IMU noise of the paper plant, relative to the rig's BNO055 model
+SETTLE_PCT = (2.0, 5.0)  # the paper's 2 % (simulation) and a band wider than IMU noise
+BOOT_TICKS = 300  # the firmware waits for the ODrive's closed loop before a Start
+STOP_TAIL_TICKS = 100
+HOST_QUIET_S = 0.3  # no host frame for this long: the host's handshake is over
+REPLY_TIMEOUT_S = 5.0
+MAX_SIM_S_PER_SWING = 10.0
+
+
+class TwinError(RuntimeError):
+    """The twin could not run; the message says why."""
+
+
+@dataclass(frozen=True)
+class TwinOptions:
+    variant: str = "1Mo-1Me-1Ad"
+    plant: str = "paper"
+    mass: float | None = None  # paper: pendulum mass m (kg); rig: added mass (kg)
+    damping: float | None = None  # N*m*s/rad
+    swings: int = 20
+    speed: str = "max"
+    seed: int = 0
+    adaptive: bool = True
+    noise: float | None = None  # IMU noise scale (1 = the rig's BNO055 model)
+    params: dict[str, Any] = field(default_factory=dict)  # overrides, by name
+
+
+@dataclass(frozen=True)
+class TwinSetup:
+    """Everything the twin simulates, built from the options."""
+
+    description: str
+    params: Params
+    pendulum: Pendulum
+    initial: tuple[float, float]  # theta (rad), omega (rad/s) until the trial starts
+    imu: ImuConfig
+    firmware_config: dict[str, float]
+    one_way: bool  # the cable can only pull
+
+
+@dataclass
+class TwinResult:
+    run: Path
+    swings: int
+    settle_swing: dict[float, int | None]  # per band: first swing after which |error| stays inside
+    final_error_pct: float | None
+    mean_abs_error_last5_pct: float | None
+    frames_sent: int  # telemetry frames the firmware emitted
+    frames: int  # telemetry frames the logger recorded
+    dropped: int
+    damaged: int
+    verify_ok: bool
+    verify_text: str
+    figures: list[Path]
+    sim_seconds: float
+    wall_seconds: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else math.inf
+
+
+def build_setup(opts: TwinOptions) -> TwinSetup:
+    if opts.plant not in PLANTS:
+        raise TwinError(f"unknown plant {opts.plant!r}; choose from {', '.join(PLANTS)}")
+    if opts.variant not in VARIANT_NAMES:
+        raise TwinError(f"unknown variant {opts.variant!r}; choose from {', '.join(VARIANT_NAMES)}")
+    if opts.swings < 1:
+        raise TwinError("--swings must be at least 1")
+    for name, value in (("--mass", opts.mass), ("--damping", opts.damping), ("--noise", opts.noise)):
+        if value is not None and not (math.isfinite(value) and value >= 0.0):
+            raise TwinError(f"{name} must be a finite number >= 0, got {value}")
+    if opts.mass is not None and opts.mass == 0.0 and opts.plant == "paper":
+        raise TwinError("--mass must be positive for the paper plant")
+    noise = opts.noise if opts.noise is not None else (PAPER_NOISE if opts.plant == "paper" else 1.0)
+    base_imu = ImuConfig()
+    imu = dataclasses.replace(base_imu, seed=opts.seed,
+                              theta_noise_sd=base_imu.theta_noise_sd * noise,
+                              omega_noise_sd=base_imu.omega_noise_sd * noise)
+    if opts.plant == "paper":
+        m = opts.mass if opts.mass is not None else PAPER_MASS
+        c = opts.damping if opts.damping is not None else PAPER_DAMPING
+        params = Params()
+        pendulum = Pendulum.point_mass(m, c, length=1.0)
+        # z = 0.5 m_hat l_hat^2 omega^2 at the bottom: +30 % energy is sqrt(1.3) x speed.
+        omega0 = math.sqrt(2.0 * params.z0 / (params.m_hat * params.l_hat * params.l_hat))
+        initial = (0.0, omega0 * math.sqrt(1.0 + PAPER_START_ERROR))
+        firmware_config = {"gear_ratio": 1.0, "motor_min": -100.0, "motor_max": 100.0}
+        one_way = False
+        description = f"paper pendulum m={m:g} kg, c={c:g} N*m*s/rad, l=1 m, start +30 %"
+    else:
+        rig = RigConfig()
+        rig = dataclasses.replace(rig, added_mass=opts.mass if opts.mass is not None else rig.added_mass,
+                                  damping=opts.damping if opts.damping is not None else rig.damping)
+        params = rig_params(MotorConfig())
+        pendulum = rig.pendulum()
+        initial = (0.0, 0.0)
+        firmware_config = {}  # the firmware's own rig_config(): 7:1, one-way cable
+        one_way = True
+        description = (f"bench rig: 0.6 m bar + {rig.added_mass:g} kg, "
+                       f"damping {rig.damping:g} N*m*s/rad, start at rest")
+    try:
+        params = params_from_mapping(
+            {"variant": VARIANT_NAMES[opts.variant], "adaptive": int(opts.adaptive), **opts.params},
+            base=params)
+    except ValueError as exc:
+        raise TwinError(str(exc)) from None
+    status = validate(params)
+    if status != 0:
+        raise TwinError(f"parameter set rejected: {status.name}")
+    return TwinSetup(description, params, pendulum, initial, imu, firmware_config, one_way)
+
+
+class _Device:
+    """The firmware binding, the plant and the IMU, and the pty's master end."""
+
+    def __init__(self, setup: TwinSetup, master: int, realtime: bool) -> None:
+        from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
+        self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
+                                   build_flags=_build_flags())
+        cfg = self.fw.config()
+        self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
+        self.one_way = setup.one_way
+        self.plant = TickPlant(setup.pendulum, *setup.initial)
+        self.imu = ImuModel(setup.imu)
+        self.master = master
+        self.realtime = realtime
+        self.held = True  # the plant waits at its initial state until the trial starts
+        self.tick_count = 0
+        self.rx = bytearray()  # host bytes not yet handed to the firmware
+        self.rising_events = 0
+        self._pace_origin: tuple[float, int] | None = None
+
+    # -- time -------------------------------------------------------------
+    @property
+    def sim_seconds(self) -> float:
+        return self.tick_count * 1e-3
+
+    def step(self, host_bytes: bytes = b"") -> None:
+        """One 1 kHz tick: IMU -> firmware -> ODrive -> plant."""
+        k = self.tick_count
+        sample = self.imu.read(k, self.plant.theta, self.plant.omega)
+        imu = (sample.theta, sample.omega) if sample.fresh else None
+        t_us = (1000 * (k + 1)) & 0xFFFFFFFF
+        tx, motor_torque, _sent = self.fw.tick(t_us, imu=imu, rx=host_bytes)
+        self._write(tx)
+        joint = self.gear * motor_torque
+        if self.one_way and joint < 0.0:
+            joint = 0.0  # a cable cannot push
+        if not self.held:
+            self.plant.step(joint)
+        if self.fw.output()["event"] == 1 and self.fw.mode == P.Mode.RUNNING:
+            self.rising_events += 1
+        self.tick_count += 1
+        if self.realtime:
+            self._pace()
+
+    def _pace(self) -> None:
+        now = time.monotonic()
+        if self._pace_origin is None:
+            self._pace_origin = (now, self.tick_count)
+            return
+        t0, k0 = self._pace_origin
+        ahead = t0 + (self.tick_count - k0) * 1e-3 - now
+        if ahead > 0.002:
+            time.sleep(ahead)
+
+    def free_run(self, ticks: int) -> None:
+        """Ticks without waiting for the host (its bytes still reach the firmware)."""
+        for _ in range(ticks):
+            self.step(self._read_available())
+
+    # -- the pty ----------------------------------------------------------
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:  # a full pty blocks the twin: backpressure, nothing is dropped
+            try:
+                n = os.write(self.master, view)
+                view = view[n:]
+            except BlockingIOError:
+                select.select([], [self.master], [], 1.0)
+
+    def _read_available(self) -> bytes:
+        try:
+            data = os.read(self.master, 65536)
+        except (BlockingIOError, OSError):
+            return b""
+        return data
+
+    def _next_frame(self, timeout: float) -> bytes | None:
+        """The next complete host frame (with its 0x00), waiting up to ``timeout``."""
+        deadline = time.monotonic() + timeout
+        while True:
+            end = self.rx.find(0)
+            if end >= 0:
+                frame = bytes(self.rx[: end + 1])
+                del self.rx[: end + 1]
+                return frame
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            ready, _, _ = select.select([self.master], [], [], left)
+            if ready:
+                self.rx += self._read_available()
+
+    def serve_host(self, quiet_s: float) -> int:
+        """Lockstep: one tick per host frame, until the host is quiet for ``quiet_s``."""
+        served = 0
+        while (frame := self._next_frame(quiet_s)) is not None:
+            self.step(frame)
+            served += 1
+        return served
+
+    def command(self, port: str, msg: P.Message) -> P.Message:
+        """Send ``msg`` through the logger, as `legswing params/start/stop` do; its reply."""
+        seq = int.from_bytes(os.urandom(4), "little")
+        conn = control.connect(port)
+        if conn is None:
+            raise TwinError("the logger's relay socket is not there (did `legswing log` fail?)")
+        with conn:
+            conn.sendall(P.encode_frame(msg, seq=seq))
+            frame = self._next_frame(REPLY_TIMEOUT_S)
+            if frame is None:
+                raise TwinError(f"{type(msg).__name__} did not arrive through the logger")
+            self.step(frame)  # the firmware answers within this tick
+            try:
+                return await_relay_reply(conn, seq, msg, REPLY_TIMEOUT_S)
+            except CommandError as exc:
+                raise TwinError(str(exc)) from None
+
+
+def _build_flags() -> str:
+    from legswing.host.target.pio_config import resolve
+    from legswing.host.target.source import source_root
+
+    root = source_root()
+    try:
+        return "native twin: " + resolve(root / "platformio.ini", "legswing", "fp_flags")
+    except Exception:  # an installed wheel has no platformio.ini
+        return "native twin"
+
+
+@contextlib.contextmanager
+def _pty() -> Iterator[tuple[int, int, str]]:
+    master, slave = os.openpty()
+    try:
+        tty.setraw(slave)  # binary frames: no echo, no CR/LF translation
+        os.set_blocking(master, False)
+        yield master, slave, os.ttyname(slave)
+    finally:
+        os.close(master)
+        os.close(slave)
+
+
+def _die_with_parent() -> None:
+    """In the logger child: SIGTERM when the twin dies, even by kill -9 (Linux).
+
+    Otherwise an orphaned logger keeps reopening its vanished pty and can
+    grab the next twin's pty, which the kernel numbers the same.
+    """
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+def _start_logger(port: str, out: Path, realtime: bool) -> subprocess.Popen[str]:
+    cmd = [sys.executable, "-m", "legswing", "log", "--port", port, "--out", str(out), "--raw",
+           "--status-every", "3600"]
+    if not realtime:
+        cmd.append("--no-host-time")
+    preexec = _die_with_parent if sys.platform.startswith("linux") else None
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=preexec)  # noqa: PLW1509 - only a prctl, no locks
+
+
+def _pending_input(slave: int) -> int:
+    import fcntl
+    import struct
+
+    buf = fcntl.ioctl(slave, termios.FIONREAD, b"\0\0\0\0")
+    return int(struct.unpack("i", buf)[0])
+
+
+def _stop_logger(logger: subprocess.Popen[str], slave: int) -> str:
+    deadline = time.monotonic() + 10.0
+    while _pending_input(slave) > 0 and time.monotonic() < deadline:
+        time.sleep(0.02)  # let the logger read everything the firmware sent
+    time.sleep(0.3)  # and write it
+    logger.send_signal(signal.SIGINT)
+    try:
+        out, err = logger.communicate(timeout=15.0)
+    except subprocess.TimeoutExpired:
+        logger.kill()
+        raise TwinError("the logger did not stop within 15 s") from None
+    if logger.returncode != 0:
+        raise TwinError(f"legswing log failed: {err.strip() or out.strip()}")
+    return out
+
+
+def _run_path(logger_stdout: str) -> Path:
+    for line in logger_stdout.splitlines():
+        if line.startswith("run: "):
+            return Path(line[5:].strip())
+    raise TwinError(f"legswing log did not report its run folder: {logger_stdout!r}")
+
+
+def _set_params(dev: _Device, port: str, target: Params) -> None:
+    for name, value in plan_changes(params_from_values(dev.fw.params()), target):
+        reply = dev.command(port, P.SetParam(id=P.param_id(name), value=value))
+        if not isinstance(reply, P.ParamValue) or reply.status != P.ParamStatus.OK:
+            raise TwinError(f"the firmware rejected {name} = {value!r}: {reply}")
+
+
+def _progress(stream: TextIO | None, text: str) -> None:
+    if stream is not None:
+        stream.write(text + "\n")
+        stream.flush()
+
+
+def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> TwinResult:
+    """Run the twin, record it with `legswing log`, verify and plot the run."""
+    setup = build_setup(opts)
+    if opts.speed not in SPEEDS:
+        raise TwinError(f"unknown speed {opts.speed!r}; choose from {', '.join(SPEEDS)}")
+    realtime = opts.speed == "realtime"
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.monotonic()
+    with _pty() as (master, slave, port):
+        logger = _start_logger(port, out, realtime)
+        try:
+            dev = _Device(setup, master, realtime)
+            _progress(progress, f"twin: {setup.description}; {opts.variant}"
+                      f"{'' if opts.adaptive else ' (non-adaptive)'}; logging {port}")
+            # Nothing ticks before the logger speaks: pyserial discards what
+            # arrives before it opens the port, and the log must start at seq 0.
+            first = dev._next_frame(15.0)
+            if first is None:
+                if logger.poll() is not None:
+                    raise TwinError(f"legswing log exited: {logger.communicate()[1].strip()}")
+                raise TwinError("the logger sent nothing within 15 s")
+            dev.step(first)
+            dev.serve_host(HOST_QUIET_S)
+            dev.free_run(BOOT_TICKS)
+            _set_params(dev, port, setup.params)
+            reply = dev.command(port, P.Start())
+            if not isinstance(reply, P.Ack) or reply.status != P.CommandStatus.OK:
+                raise TwinError(f"the firmware refused Start: {reply}")
+            dev.held = False
+            limit = int(opts.swings * MAX_SIM_S_PER_SWING * 1000)
+            start_tick = dev.tick_count
+            shown = -1
+            while dev.rising_events < opts.swings and dev.tick_count - start_tick < limit:
+                dev.free_run(100)
+                if dev.rising_events != shown and dev.rising_events % 5 == 0:
+                    shown = dev.rising_events
+                    _progress(progress, f"  swing {shown}/{opts.swings} at t = {dev.sim_seconds:.1f} s")
+            dev.command(port, P.Stop())
+            dev.free_run(STOP_TAIL_TICKS)
+            logger_out = _stop_logger(logger, slave)
+        except BaseException:
+            if logger.poll() is None:
+                logger.kill()
+                logger.wait()
+            raise
+    wall = time.monotonic() - wall0
+    run = _run_path(logger_out)
+    result = _summarise(run, dev, wall)
+    _write_twin_json(run, opts, setup, result)
+    return result
+
+
+def _summarise(run: Path, dev: _Device, wall: float) -> TwinResult:
+    from legswing.host.analysis.plot import plot_runs, swings_of
+    from legswing.host.analysis.verify import verify_run
+    from legswing.host.run.read import read_run
+
+    r = read_run(run)
+    sw = swings_of(r)
+    errors = sw.error_up[1 - sw.first_swing:]  # swing 1, 2, ...: without the start (swing 0)
+    settle = {pct: _settle_index(errors, pct) for pct in SETTLE_PCT}
+    counters = r.sidecar.get("counters", {})
+    v = verify_run(run)
+    figures = plot_runs([run])
+    return TwinResult(
+        run=run,
+        swings=len(errors),
+        settle_swing=settle,
+        final_error_pct=float(errors[-1]) if len(errors) else None,
+        mean_abs_error_last5_pct=float(np.mean(np.abs(errors[-5:]))) if len(errors) else None,
+        frames_sent=int(dev.fw.counters()["telemetry_sent"]),
+        frames=int(counters.get("telemetry_frames", 0)),
+        dropped=int(counters.get("dropped_frames", 0)),
+        damaged=int(counters.get("bad_frames", 0)),
+        verify_ok=v.ok,
+        verify_text=(f"{v.verified_ticks} ticks, {v.decisions} decisions bit for bit"
+                     if v.ok else (v.mismatch.describe() if v.mismatch else "; ".join(v.notes))),
+        figures=figures,
+        sim_seconds=dev.sim_seconds,
+        wall_seconds=wall,
+    )
+
+
+def _settle_index(errors: np.ndarray, pct: float) -> int | None:
+    """1-based swing after which |error| stays below ``pct``, or None."""
+    inside = np.abs(errors) < pct
+    for i in range(len(errors)):
+        if inside[i:].all():
+            return i + 1
+    return None
+
+
+def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinResult) -> None:
+    """What was simulated and what came out: simulated quantities only, so it is reproducible."""
+    data = {
+        "options": dataclasses.asdict(opts),
+        "plant": setup.description,
+        "initial_state": {"theta": setup.initial[0], "omega": setup.initial[1]},
+        "imu": dataclasses.asdict(setup.imu),
+        "firmware_config": setup.firmware_config,
+        "simulated_seconds": res.sim_seconds,
+        "swings": res.swings,
+        "settle_swing": {f"{pct:g}%": swing for pct, swing in res.settle_swing.items()},
+        "final_error_pct": res.final_error_pct,
+        "mean_abs_error_last5_pct": res.mean_abs_error_last5_pct,
+        "frames_sent": res.frames_sent,
+        "frames": res.frames,
+        "dropped_frames": res.dropped,
+        "verify_ok": res.verify_ok,
+    }
+    tmp = run / "twin.json.tmp"
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, run / "twin.json")
+
+
+def format_result(res: TwinResult) -> str:
+    def band(pct: float, n: int | None) -> str:
+        return f"{pct:g} % from swing {n}" if n is not None else f"{pct:g} % not within the run"
+
+    final = f"{res.final_error_pct:+.2f} %" if res.final_error_pct is not None else "n/a"
+    lines = [
+        f"run: {res.run}",
+        f"swings: {res.swings}",
+        "settled (|error| stays below): "
+        + ", ".join(band(pct, n) for pct, n in res.settle_swing.items()),
+        f"final error: {final}"
+        + (f" (mean |error| of the last 5 swings {res.mean_abs_error_last5_pct:.2f} %)"
+           if res.mean_abs_error_last5_pct is not None else ""),
+        f"frames sent: {res.frames_sent}, recorded: {res.frames}, dropped: {res.dropped}, "
+        f"damaged: {res.damaged}",
+        f"verify: {'passed' if res.verify_ok else 'FAILED'} ({res.verify_text})",
+        f"simulated {res.sim_seconds:.1f} s in {res.wall_seconds:.1f} s wall "
+        f"(real-time factor {res.real_time_factor:.1f})",
+        "figures: " + ", ".join(str(p) for p in res.figures),
+    ]
+    return "\n".join(lines)

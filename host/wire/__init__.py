@@ -1,0 +1,1 @@
+"""The wire protocol: COBS framing, CRC-16 and the message codec (autogen/ is generated)."""

@@ -1,0 +1,21 @@
+"""legswing: event-based, intermittent, discrete adaptive speed control of an artificial leg.
+
+One import package. Its rooms, each with one job:
+
+- :mod:`legswing.sim` — the paper's pendulum, its linearisation, the closed
+  loops and the Python reference of the firmware core (``legswing.sim.reference``);
+- :mod:`legswing.host` — the host tools (wire protocol, device, recording,
+  run folders, analysis, target builds, the twin, the command line);
+- ``legswing._native`` — the firmware's portable C++ compiled for this machine.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("legswing")
+except PackageNotFoundError:  # imported from a checkout that was never installed
+    __version__ = "0+unknown"
+
+__all__ = ["__version__"]
