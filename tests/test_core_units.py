@@ -177,10 +177,10 @@ def test_nonfinite_sample_latches_and_zeroes_torque() -> None:
     core.core_start(s, p)
     assert core.core_step(p, s, 0, 0.0, 0.0, True).u_applied != 0.0
     o = core.core_step(p, s, 1000, math.nan, 0.0, True)
-    assert o.u_applied == 0.0 and o.errors & ErrorBit.SENSOR_NONFINITE
+    assert o.u_applied == 0.0 and o.errors & ErrorBit.SENSOR_NON_FINITE
     assert o.mode == core.Mode.FAULT
     o = core.core_step(p, s, 2000, 0.0, 0.0, True)  # latched: a good sample does not clear
-    assert o.errors & ErrorBit.SENSOR_NONFINITE and o.u_applied == 0.0
+    assert o.errors & ErrorBit.SENSOR_NON_FINITE and o.u_applied == 0.0
     assert core.core_start(s, p) == core.CommandStatus.FAULTED
 
 
@@ -201,7 +201,7 @@ def test_timestamps_must_increase_but_may_wrap() -> None:
     s = core.new_state(p)
     core.core_step(p, s, 2**32 - 500, 0.0, 0.0, True)
     assert core.core_step(p, s, 500, 0.0, 0.0, True).errors == 0  # micros() wrap
-    assert core.core_step(p, s, 500, 0.0, 0.0, True).errors & ErrorBit.TIME_NONMONOTONIC
+    assert core.core_step(p, s, 500, 0.0, 0.0, True).errors & ErrorBit.TIME_NON_MONOTONIC
 
 
 def test_estop_latches_until_cleared() -> None:

@@ -29,10 +29,28 @@ def test_param_ids_match_the_core_table():
     assert len(p.PARAM_NAMES) == _native.PARAM_COUNT
 
 
-def test_error_bits_match_the_reference_names():
-    from legswing.sim.reference.errors import ErrorBit as RefErrorBit
+def test_every_core_code_has_one_source():
+    # Names and values of the core's codes come from the schema: the generated
+    # C++ header static_asserts legswing::k<Prefix><Name> == value (names and
+    # values checked at compile time), and the reference and the host use the
+    # generated Python classes themselves, not copies.
+    import tomllib
 
-    assert sorted(int(b) for b in RefErrorBit) == sorted(int(b) for b in p.ErrorBit)
+    from legswing.sim.reference import core, errors, params
+    from legswing.sim.reference.autogen import codes
+
+    schema = tomllib.loads((ROOT / "firmware" / "proto" / "schema.toml").read_text())
+    core_enums = {n: e for n, e in schema["enums"].items() if e.get("core")}
+    assert set(core_enums) == {"ParamStatus", "CommandStatus", "Mode", "ErrorBit", "Variant"}
+    for name, enum in core_enums.items():
+        cls = getattr(codes, name)
+        want = {("V" + k.upper() if k[:1].isdigit() else k.upper()): v for k, v in enum["values"].items()}
+        assert {m.name: int(m.value) for m in cls} == want, name
+        assert getattr(p, name) is cls, f"host re-defines {name}"
+    assert errors.ErrorBit is codes.ErrorBit
+    assert core.Mode is codes.Mode and core.CommandStatus is codes.CommandStatus
+    assert params.ParamStatus is codes.ParamStatus and params.Variant is codes.Variant
+    assert params.VARIANT_NAMES == {"1Mo-1Me-1Ad": 0, "2Mo-2Me-1Ad": 1, "2Mo-2Me-2Ad": 2}  # paper Sec. 3.5
 
 
 @given(st.binary(max_size=600))

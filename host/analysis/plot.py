@@ -27,10 +27,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
 from legswing.host.run.read import Run, read_run  # noqa: E402
+from legswing.sim.reference.autogen.codes import VARIANT_LABELS  # noqa: E402
 
 FIG7_NAME = "fig7_error_torque.png"
 FIG8_NAME = "fig8_estimates.png"
-VARIANT_NAMES = ("1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad")
 FloatArray = npt.NDArray[np.float64]
 
 
@@ -100,7 +100,7 @@ def swings_of(run: Run) -> Swings:
     have = ~np.isnan(a_col)
     estimates = {n: run.array(n)[have] for n in names}
     initial = {n: float(params[n]) for n in names if n in params}
-    label = f"{VARIANT_NAMES[variant] if 0 <= variant < 3 else variant}" + (
+    label = f"{VARIANT_LABELS.get(variant, variant)}" + (
         "" if adaptive else " non-adaptive")
     return Swings(label, adaptive, error[up], error[down], u[pulses], torque_x.astype(float),
                   t[have], estimates, initial, first_swing)

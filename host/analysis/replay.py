@@ -11,20 +11,16 @@ files and ``cmp`` is a bit-for-bit comparison.
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+from legswing.host.params_file import ParamsFileError, load_params
 from legswing.sim.reference.params import (
     Params,
-    ParamStatus,
     param_values,
-    params_from_mapping,
-    validate,
 )
 from legswing.sim.reference.replay import OUTPUT_COLUMNS, OUTPUT_NAMES, Outputs
 from legswing.sim.synthetic import Stream
@@ -121,28 +117,6 @@ def write_stream(path: Path, stream: Stream) -> None:
             handle.write(f"{t},{th!r},{om!r},{fr}\n")
 
 
-def load_params(path: Path | None) -> Params:
-    """Defaults (paper Sec. 4.1) overridden by a JSON object ``{name: value}``."""
-    if path is None:
-        return Params()
-    try:
-        data: Any = json.loads(path.read_text())
-    except OSError as exc:
-        raise ReplayInputError(f"cannot read {path}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise ReplayInputError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
-    if not isinstance(data, dict):
-        raise ReplayInputError(f"{path}: expected a JSON object of parameter names to values")
-    try:
-        params = params_from_mapping(data)
-    except ValueError as exc:
-        raise ReplayInputError(f"{path}: {exc}") from None
-    status = validate(params)
-    if status != ParamStatus.OK:
-        raise ReplayInputError(f"{path}: parameter set rejected: {status.name}")
-    return params
-
-
 def _native(p: Params, s: Stream) -> Outputs:
     from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
@@ -214,7 +188,10 @@ def replay_file(
     input_path: Path, output_path: Path, impl: str = "native", params_path: Path | None = None
 ) -> ReplaySummary:
     """``legswing replay`` as a function: read, run, write, summarise."""
-    params = load_params(params_path)
+    try:
+        params = load_params(params_path)
+    except ParamsFileError as exc:
+        raise ReplayInputError(str(exc)) from None
     stream = read_stream(input_path)
     outputs = run(impl, params, stream)
     write_outputs(output_path, outputs)

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from legswing.host.device import commands as K
 from legswing.host.errors import UserError
+from legswing.host.params_file import read_overrides
 from legswing.host.wire import codec as P
 
 
@@ -74,15 +74,7 @@ def _set(args: argparse.Namespace) -> int:
 
 def _load(args: argparse.Namespace) -> int:
     try:
-        data = json.loads(args.file.read_text())
-    except OSError as exc:
-        raise UserError(f"cannot read {args.file}: {exc.strerror}") from None
-    except json.JSONDecodeError as exc:
-        raise UserError(f"{args.file}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{args.file}: expected a JSON object of parameter names to values")
-    try:
-        plan = K.load_params(args.port, data, args.timeout)
+        plan = K.send_params(args.port, read_overrides(args.file), args.timeout)
     except (ValueError, K.CommandError) as exc:
         raise UserError(str(exc)) from None
     for name, value in plan:

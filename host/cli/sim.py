@@ -73,11 +73,11 @@ def _common(p: argparse.ArgumentParser, periods: int | bool) -> None:
 
 
 def _params(args: argparse.Namespace) -> Params:
-    from legswing.host.analysis.replay import ReplayInputError, load_params
+    from legswing.host.params_file import ParamsFileError, load_params
 
     try:
         p = load_params(args.params)
-    except ReplayInputError as exc:
+    except ParamsFileError as exc:
         raise UserError(str(exc)) from None
     if getattr(args, "formulation", None):
         p = dataclasses.replace(p, formulation=_FORMULATIONS[args.formulation])

@@ -20,9 +20,9 @@ import serial
 from legswing.host.device import relay as control
 from legswing.host.device.port import DEFAULT_BAUD, PortError, open_port
 from legswing.host.wire import codec as P
+from legswing.sim.reference.params import INTEGER_PARAMS
 
 TIMEOUT_S = 1.0
-_U8_PARAMS = {name for name, kind in P.PARAMS if kind == "U8"}
 
 
 class CommandError(RuntimeError):
@@ -139,13 +139,13 @@ def parse_value(name: str, text: str) -> float:
         value = float(text)
     except ValueError:
         raise ValueError(f"{name}: {text!r} is not a number") from None
-    if name in _U8_PARAMS and not value.is_integer():
+    if name in INTEGER_PARAMS and not value.is_integer():
         raise ValueError(f"{name} takes an integer, got {text!r}")
     return value
 
 
 def format_value(name: str, value: float) -> str:
-    if name in _U8_PARAMS and float(value).is_integer():
+    if name in INTEGER_PARAMS and float(value).is_integer():
         return str(int(value))
     return repr(value)
 
@@ -216,7 +216,7 @@ def identify(port: str, timeout: float = TIMEOUT_S) -> P.Identity:
     return reply
 
 
-def load_params(port: str, overrides: dict[str, float | int], timeout: float = TIMEOUT_S
+def send_params(port: str, overrides: dict[str, float | int], timeout: float = TIMEOUT_S
                 ) -> list[tuple[str, float]]:
     """Bring the firmware to ``overrides`` on top of its current set; the changes sent.
 

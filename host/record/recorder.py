@@ -27,10 +27,10 @@ from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_jso
 from legswing.host.run.rows import telemetry_rows
 from legswing.host.run.tickcsv import RawCapture, TickCsv
 from legswing.host.wire import codec as P
+from legswing.sim.reference.params import INTEGER_PARAMS, param_mapping
 
 SIDECAR_EVERY_S = 1.0
 FORMAT = "legswing-run 1"
-_U8_PARAMS = {name for name, kind in P.PARAMS if kind == "U8"}
 
 ReplyListener = Callable[[P.Message], None]
 
@@ -40,15 +40,6 @@ def _version() -> str:
         return metadata.version("legswing")
     except metadata.PackageNotFoundError:
         return "unknown"
-
-
-def param_values(values: list[float]) -> dict[str, float | int]:
-    """ParamAll values (id order) as ``{name: value}``; U8 kinds as int."""
-    out: dict[str, float | int] = {}
-    for pid, v in enumerate(values):
-        name = P.param_name(pid)
-        out[name] = int(v) if name in _U8_PARAMS and float(v).is_integer() else v
-    return out
 
 
 def _fields(msg: P.Message) -> dict[str, Any]:
@@ -149,7 +140,7 @@ class Recorder:
         for c in msg.cmds:
             if c.op == P.Op.SET_PARAM and c.status == 0:
                 name = P.param_name(c.param_id)
-                params[name] = int(c.value) if name in _U8_PARAMS else c.value
+                params[name] = int(c.value) if name in INTEGER_PARAMS else c.value
                 changed = True
         if changed:
             self._set_in_force(params)
@@ -167,7 +158,7 @@ class Recorder:
         elif isinstance(msg, P.Config):
             self.sidecar["config"] = _fields(msg)
         elif isinstance(msg, P.ParamAll):
-            values = param_values(msg.values)
+            values = param_mapping(msg.values)
             snap = {"row": self.csv.rows, "after_seq": self._last_seq, "values": values}
             self.sidecar["param_snapshots"].append(snap)
             self._set_in_force(dict(values))

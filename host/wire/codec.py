@@ -37,6 +37,7 @@ from legswing.host.wire.autogen.messages import (
     decode_payload,
     encode_payload,
 )
+from legswing.sim.reference.autogen.codes import VARIANT_NAMES
 
 _HEADER = struct.Struct("<BBII")
 _CRC = struct.Struct("<H")
@@ -45,7 +46,7 @@ _SEQ_MOD = 1 << 32
 # Largest encoded frame including its delimiter.
 MAX_ENCODED_FRAME = MAX_FRAME + MAX_FRAME // 254 + 2
 
-VARIANTS = {"1Mo-1Me-1Ad": 0, "2Mo-2Me-1Ad": 1, "2Mo-2Me-2Ad": 2}
+VARIANTS = VARIANT_NAMES  # label -> code, from the schema
 
 
 class FrameError(ValueError):

@@ -11,7 +11,6 @@ Tick order, as in core.cpp:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import IntEnum
 
 from legswing.sim.reference.adaptive import (
     AdaptState,
@@ -20,6 +19,7 @@ from legswing.sim.reference.adaptive import (
     adapt_reset,
     on_event,
 )
+from legswing.sim.reference.autogen.codes import CommandStatus, Mode
 from legswing.sim.reference.errors import HW_FAULT_MASK, ErrorBit
 from legswing.sim.reference.event_detector import (
     Crossing,
@@ -30,19 +30,6 @@ from legswing.sim.reference.event_detector import (
 from legswing.sim.reference.filter import ExpFilter, filter_reset, filter_update
 from legswing.sim.reference.numeric import abs_value, i32, is_finite, u32
 from legswing.sim.reference.params import Params, ParamStatus, Perf, set_param, validate
-
-
-class Mode(IntEnum):
-    IDLE = 0
-    RUNNING = 1
-    FAULT = 2
-
-
-class CommandStatus(IntEnum):
-    OK = 0
-    FAULTED = 1
-    INVALID_PARAMS = 2
-    RUNNING = 3
 
 
 @dataclass
@@ -94,7 +81,7 @@ def _elapsed_us(now_us: int, then_us: int) -> float:
 
 def _sample_errors(p: Params, theta: float, omega: float) -> int:
     if not is_finite(theta) or not is_finite(omega):
-        return ErrorBit.SENSOR_NONFINITE
+        return ErrorBit.SENSOR_NON_FINITE
     if abs_value(theta) > p.theta_max or abs_value(omega) > p.omega_max:
         return ErrorBit.SENSOR_RANGE
     return 0
@@ -150,7 +137,7 @@ def core_step(
         s.have_tick = True
         s.last_fresh_us = t_us
     elif i32(t_us - s.t_prev_us) <= 0:
-        s.errors |= ErrorBit.TIME_NONMONOTONIC
+        s.errors |= ErrorBit.TIME_NON_MONOTONIC
     s.t_prev_us = t_us
     s.errors |= u32(hw_faults) & HW_FAULT_MASK
     bad_sample = _sample_errors(p, theta, omega)

@@ -12,16 +12,11 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
+# The codes come from the schema (one source); re-exported for the table's users.
+from legswing.sim.reference.autogen.codes import VARIANT_NAMES as VARIANT_NAMES
+from legswing.sim.reference.autogen.codes import ParamStatus as ParamStatus
+from legswing.sim.reference.autogen.codes import Variant as Variant
 from legswing.sim.reference.numeric import is_finite
-
-
-class Variant(IntEnum):
-    V1MO_1ME_1AD = 0
-    V2MO_2ME_1AD = 1
-    V2MO_2ME_2AD = 2
-
-
-VARIANT_NAMES = {"1Mo-1Me-1Ad": 0, "2Mo-2Me-1Ad": 1, "2Mo-2Me-2Ad": 2}
 
 
 class Perf(IntEnum):
@@ -32,25 +27,6 @@ class Perf(IntEnum):
 class Formulation(IntEnum):
     DELTA = 0
     AFFINE = 1
-
-
-class ParamStatus(IntEnum):
-    OK = 0
-    BUSY = 1
-    BAD_ENUM = 2
-    NON_FINITE = 3
-    LAMBDA = 4
-    EPS = 5
-    PULSE = 6
-    UNORDERED = 7
-    B_INCLUDES_ZERO = 8
-    INIT_OUTSIDE = 9
-    LIMITS = 10
-    FILTER = 11
-    SAFETY = 12
-    MODEL = 13
-    UNKNOWN_ID = 14
-    NOT_INTEGER = 15
 
 
 def _p(default: float | int, unit: str, doc: str) -> Any:
@@ -131,6 +107,8 @@ PARAM_TABLE: tuple[ParamInfo, ...] = tuple(
     for f in dataclasses.fields(Params)
 )
 PARAM_IDS: dict[str, int] = {info.name: i for i, info in enumerate(PARAM_TABLE)}
+# Parameters of integer kind (U8 in the C++ table): variant, adaptive, perf...
+INTEGER_PARAMS: frozenset[str] = frozenset(info.name for info in PARAM_TABLE if info.kind == "U8")
 
 
 def default_params() -> Params:
@@ -256,6 +234,18 @@ def params_to_mapping(p: Params) -> dict[str, float | int]:
 def param_values(p: Params) -> list[float]:
     """Parameters as doubles in table (wire id) order: how the C++ side takes a set."""
     return [float(getattr(p, info.name)) for info in PARAM_TABLE]
+
+
+def param_mapping(values: list[float]) -> dict[str, float | int]:
+    """Values in table (wire id) order as ``{name: value}``, integer kinds as int.
+
+    Unlike :func:`params_from_values` it takes any values (a device's reply is
+    shown as it came), so an integer kind that is not a whole number stays a float.
+    """
+    out: dict[str, float | int] = {}
+    for info, v in zip(PARAM_TABLE, values):
+        out[info.name] = int(v) if info.name in INTEGER_PARAMS and float(v).is_integer() else v
+    return out
 
 
 def params_from_values(values: list[float]) -> Params:

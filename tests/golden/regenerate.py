@@ -18,7 +18,8 @@ import hashlib
 import json
 from pathlib import Path
 
-from legswing.host.analysis.replay import load_params, read_stream, run, write_outputs, write_stream
+from legswing.host.analysis.replay import read_stream, run, write_outputs, write_stream
+from legswing.host.params_file import load_params
 from legswing.sim.reference.replay import OUTPUT_NAMES, Outputs
 from legswing.sim.synthetic import swinging_stream
 

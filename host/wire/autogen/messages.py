@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag
 from typing import ClassVar
 
+from legswing.sim.reference.autogen.codes import ParamStatus, CommandStatus, Mode, ErrorBit, Variant  # the core's codes: one source
+
 PROTOCOL_VERSION = 1
 TICKS_PER_FRAME = 5
 TICK_US = 1000
@@ -109,57 +111,6 @@ class MsgType(IntEnum):
     ESTOP = 0x47
     CLEAR_FAULTS = 0x48
     GET_CONFIG = 0x49
-
-
-class ParamStatus(IntEnum):
-    """why a parameter (set) was rejected; the first failing check."""
-
-    OK = 0
-    BUSY = 1
-    BAD_ENUM = 2
-    NON_FINITE = 3
-    LAMBDA = 4
-    EPS = 5
-    PULSE = 6
-    UNORDERED = 7
-    B_INCLUDES_ZERO = 8
-    INIT_OUTSIDE = 9
-    LIMITS = 10
-    FILTER = 11
-    SAFETY = 12
-    MODEL = 13
-    UNKNOWN_ID = 14
-    NOT_INTEGER = 15
-
-
-class CommandStatus(IntEnum):
-    """result of start (stop, estop and clear always answer ok)."""
-
-    OK = 0
-    FAULTED = 1
-    INVALID_PARAMS = 2
-    RUNNING = 3
-
-
-class Mode(IntEnum):
-    """core mode."""
-
-    IDLE = 0
-    RUNNING = 1
-    FAULT = 2
-
-
-class ErrorBit(IntFlag):
-    """latched error bits of the core (State::errors); any bit forces zero torque."""
-
-    SENSOR_NON_FINITE = 1
-    SENSOR_RANGE = 2
-    SENSOR_STALE = 4
-    TIME_NON_MONOTONIC = 8
-    ESTOP = 16
-    IMU_BUS = 32
-    MOTOR = 64
-    LINK = 128
 
 
 class Op(IntEnum):
@@ -844,6 +795,7 @@ __all__ = [
     'CommandStatus',
     'Mode',
     'ErrorBit',
+    'Variant',
     'Op',
     'NackReason',
     'AppFlag',

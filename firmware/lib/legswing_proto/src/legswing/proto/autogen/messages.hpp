@@ -91,6 +91,11 @@ static_assert(legswing::kErrImuBus == 32, "schema ErrorBit.imu_bus != core");
 static_assert(legswing::kErrMotor == 64, "schema ErrorBit.motor != core");
 static_assert(legswing::kErrLink == 128, "schema ErrorBit.link != core");
 
+// Variant: the paper's controller variants (Sec. 3.5); a value's label is its key with '-' for '_' (core enum; values checked here)
+static_assert(legswing::kVariant1Mo1Me1Ad == 0, "schema Variant.1Mo_1Me_1Ad != core");
+static_assert(legswing::kVariant2Mo2Me1Ad == 1, "schema Variant.2Mo_2Me_1Ad != core");
+static_assert(legswing::kVariant2Mo2Me2Ad == 2, "schema Variant.2Mo_2Me_2Ad != core");
+
 // core command applied between two ticks, carried in telemetry for replay
 enum Op : uint8_t {
   kOpStart = 1,
