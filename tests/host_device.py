@@ -1,13 +1,10 @@
 """A telemetry source for the host tests: the writer process behind a real pty.
 
-Two devices speak the wire protocol here:
-
-- ``RefDevice``: the Python reference core (legswing.sim.reference, exact) driven by
-  a synthetic 1 kHz sensor stream, framed with legswing.host.wire.codec's encoders and
-  answering commands the way docs/protocol.md specifies (one core command
-  per tick, logged as an AppliedCommand before that tick);
-- ``NativeDevice``: the firmware's own app compiled natively
-  (``legswing._native.Firmware``), when that binding is built: real firmware bytes.
+The device is the firmware itself: ``NativeDevice`` runs the firmware's own
+app loop compiled natively (``legswing._native.Firmware``) over a synthetic
+1 kHz swing, so every byte the host tests read (telemetry, replies, the
+handling of each command) comes from the real firmware code, never from a
+Python copy of it.
 
 Run as a script it is the writer process: it opens a pty (raw mode), points
 a stable symlink at the slave (like /dev/serial/by-id), prints ``READY``,
@@ -33,130 +30,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from legswing.host.wire import codec as P  # noqa: E402
-from legswing.sim.reference import core as C  # noqa: E402
-from legswing.sim.reference.params import Params, get_param  # noqa: E402
 from legswing.sim.synthetic import swinging_stream  # noqa: E402
-
-_OPS = {P.Start.TYPE: P.Op.START, P.Stop.TYPE: P.Op.STOP, P.Estop.TYPE: P.Op.ESTOP,
-        P.ClearFaults.TYPE: P.Op.CLEAR_FAULTS, P.SetParam.TYPE: P.Op.SET_PARAM}
-
-
-class RefDevice:
-    """The firmware's host-facing behaviour around the Python reference core."""
-
-    def __init__(self, seed: int = 0, n_ticks: int = 400_000, amplitude: float = 0.8,
-                 period_s: float = 0.5, autostart: bool = True) -> None:
-        self.p = Params()
-        self.s = C.new_state(self.p)
-        self.stream = swinging_stream(n_ticks, seed=seed, amplitude=amplitude,
-                                      period_s=period_s, noise=0.002)
-        self.k = 0
-        self.seq = {P.Stream.TELEMETRY: 0, P.Stream.REPLY: 0}
-        self.queue: list[P.Message] = []  # core commands waiting for their tick
-        self.replies: list[bytes] = []
-        self.rx = P.FrameDecoder()
-        # A test fixture convenience: the trial starts on the first tick, as
-        # if a host had sent Start; logged as an applied op like any other.
-        self._autostart = autostart
-
-    def _reply(self, msg: P.Message) -> None:
-        seq = self.seq[P.Stream.REPLY]
-        self.seq[P.Stream.REPLY] = seq + 1
-        self.replies.append(P.encode_frame(msg, seq, self._now()))
-
-    def _now(self) -> int:
-        return (1000 * self.k) & 0xFFFFFFFF
-
-    def receive(self, data: bytes) -> None:
-        for msg in self.rx.feed(data):
-            if isinstance(msg, P.Identify):
-                self._reply(P.Identity(req_seq=msg.seq, firmware_version="refdevice 0",
-                                       build_flags="python reference",
-                                       protocol_version=P.PROTOCOL_VERSION,
-                                       param_count=len(P.PARAM_NAMES),
-                                       ticks_per_frame=P.TICKS_PER_FRAME, tick_us=P.TICK_US))
-            elif isinstance(msg, P.GetAllParams):
-                self._reply(P.ParamAll(req_seq=msg.seq, values=[
-                    get_param(self.p, i) for i in range(len(P.PARAM_NAMES))]))
-            elif isinstance(msg, P.GetConfig):
-                self._reply(P.Config(req_seq=msg.seq, theta_sign=1, omega_sign=1,
-                                     gear_ratio=7.0, motor_sign=1, motor_max=1.0,
-                                     motor_refresh_us=20000, config_ok=1))
-            elif isinstance(msg, P.GetParam):
-                ok = msg.id < len(P.PARAM_NAMES)
-                self._reply(P.ParamValue(req_seq=msg.seq, id=msg.id,
-                                         value=get_param(self.p, msg.id) if ok else 0.0,
-                                         status=0 if ok else P.ParamStatus.UNKNOWN_ID))
-            elif type(msg).TYPE in _OPS:
-                self.queue.append(msg)
-
-    def _apply(self, msg: P.Message, tick: int) -> P.AppliedCommand:
-        op = _OPS[type(msg).TYPE]
-        pid, value, status = 0, 0.0, 0
-        if isinstance(msg, P.SetParam):
-            pid, value = msg.id, msg.value
-            self.p, st = C.core_set_param(self.s, self.p, pid, value)
-            status = int(st)
-            self._reply(P.ParamValue(req_seq=msg.seq, id=pid,
-                                     value=get_param(self.p, pid) if pid < len(P.PARAM_NAMES)
-                                     else 0.0, status=status))
-        else:
-            if isinstance(msg, P.Start):
-                status = int(self._start())
-            elif isinstance(msg, P.Stop):
-                C.core_stop(self.s)
-            elif isinstance(msg, P.Estop):
-                C.core_estop(self.s)
-            else:
-                C.core_clear_faults(self.s)
-            self._reply(P.Ack(req_seq=msg.seq, req_type=type(msg).TYPE, status=status))
-        return P.AppliedCommand(tick=tick, op=int(op), param_id=pid, value=value, status=status)
-
-    def _start(self) -> int:
-        # docs/protocol.md: an accepted start is core_reset then core_start.
-        probe = C.core_start(_copy_state(self.s), self.p)
-        if probe != C.CommandStatus.OK:
-            return int(probe)
-        C.core_reset(self.s, self.p)
-        return int(C.core_start(self.s, self.p))
-
-    def frame(self) -> tuple[bytes, bytes]:
-        """(replies produced meanwhile, the next telemetry frame of 5 ticks)."""
-        ticks, cmds, decisions = [], [], []
-        out = C.Output()
-        for k in range(P.TICKS_PER_FRAME):
-            if self._autostart:
-                self._autostart = False
-                cmds.append(P.AppliedCommand(tick=k, op=int(P.Op.START), status=self._start()))
-            elif self.queue:
-                cmds.append(self._apply(self.queue.pop(0), k))
-            i = self.k % len(self.stream.t_us)
-            t = (1000 * (self.k + 1)) & 0xFFFFFFFF
-            th, om = float(self.stream.theta[i]), float(self.stream.omega[i])
-            fr = int(self.stream.fresh[i])
-            out = C.core_step(self.p, self.s, t, th, om, bool(fr), 0)
-            ticks.append(P.TickRecord(t_us=t, theta=th, omega=om, fresh=fr, hw_faults=0))
-            if out.event != 0 or out.acted or out.adapted:
-                decisions.append(P.Decision(
-                    tick=k, event=out.event, event_lag=out.event_lag, z=out.z, acted=out.acted,
-                    adapted=out.adapted, pred_error=out.pred_error, u_cmd=out.u_cmd,
-                    u_applied=out.u_applied, a=list(out.a), b=list(out.b), c=list(out.c)))
-            self.k += 1
-        msg = P.Telemetry(ticks=ticks, cmds=cmds, decisions=decisions, theta_f=out.theta_f,
-                          omega_f=out.omega_f, a=list(out.a), b=list(out.b), c=list(out.c),
-                          u_cmd=out.u_cmd, u_applied=out.u_applied, mode=int(out.mode),
-                          errors=int(out.errors), loop_max_us=50, imu_samples=self.k // 10)
-        seq = self.seq[P.Stream.TELEMETRY]
-        self.seq[P.Stream.TELEMETRY] = seq + 1
-        replies = b"".join(self.replies)
-        self.replies.clear()
-        return replies, P.encode_frame(msg, seq, ticks[-1].t_us)
-
-
-def _copy_state(s: C.State) -> C.State:
-    import copy
-
-    return copy.deepcopy(s)
 
 
 class NativeDevice:
@@ -192,15 +66,27 @@ class NativeDevice:
             data, _torque, _line = self.fw.tick((1000 * (self.k + 1)) & 0xFFFFFFFF, imu=imu, rx=rx)
             out += data
             self.k += 1
-        return b"", bytes(out)
+        return _split_streams(bytes(out))
 
 
-def make_device(kind: str, seed: int) -> RefDevice | NativeDevice:
-    if kind == "ref":
-        return RefDevice(seed=seed)
+def _split_streams(data: bytes) -> tuple[bytes, bytes]:
+    """The firmware's output as (reply frames, telemetry frames), each kept whole.
+
+    The tests corrupt telemetry but not the handshake's replies, and count
+    telemetry frames alone.
+    """
+    replies, telemetry = bytearray(), bytearray()
+    for chunk in data.split(b"\x00")[:-1]:
+        frame = chunk + b"\x00"
+        msg = P.decode_frame(chunk)
+        (telemetry if P.STREAM_OF_TYPE[msg.TYPE] == P.Stream.TELEMETRY else replies).extend(frame)
+    return bytes(replies), bytes(telemetry)
+
+
+def make_device(kind: str, seed: int) -> NativeDevice:
     if kind == "native":
         return NativeDevice(seed=seed)
-    raise SystemExit(f"unknown device {kind!r}")
+    raise SystemExit(f"unknown device {kind!r} (the only device is 'native')")
 
 
 class PtyEnd:
@@ -254,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--truth", type=Path, required=True, help="JSON lines: one per frame written")
     ap.add_argument("--frames", type=int, default=400)
     ap.add_argument("--rate", type=float, default=200.0, help="frames per second")
-    ap.add_argument("--device", default="ref")
+    ap.add_argument("--device", default="native", choices=("native",))
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--corrupt", type=float, default=0.0, help="fraction of bytes corrupted")
     ap.add_argument("--truncate", action="store_true", help="end in the middle of a frame")
@@ -323,13 +209,13 @@ if __name__ == "__main__":
 
 
 def capture(n_frames: int, *, seed: int = 1, commands: dict[int, list[P.Message]] | None = None,
-            device: RefDevice | NativeDevice | None = None) -> tuple[bytes, list[bytes]]:
+            device: NativeDevice | None = None) -> tuple[bytes, list[bytes]]:
     """A byte stream as a logger would read it: handshake replies, then frames.
 
     ``commands[i]`` are sent to the device before frame ``i``. Returns the
     whole stream and the telemetry frames alone (each with its delimiter).
     """
-    dev = device if device is not None else RefDevice(seed=seed)
+    dev = device if device is not None else NativeDevice(seed=seed)
     hello = [P.GetConfig(), P.Identify(), P.GetAllParams()]
     dev.receive(b"".join(P.encode_frame(m, seq=100 + k) for k, m in enumerate(hello)))
     out = bytearray()

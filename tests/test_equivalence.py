@@ -16,11 +16,12 @@ from typing import Any
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from legswing.sim.reference.errors import ErrorBit
 from legswing.sim.reference.params import PARAM_TABLE, Params, ParamStatus, validate
 from legswing.sim.synthetic import PATHOLOGICAL, swinging_stream
 
 from tests.conftest import COMPARED_TICKS
-from tests.core_drive import run_native, run_reference
+from tests.core_drive import ROW, run_native, run_reference
 
 EXAMPLES = 30
 TICKS_PER_EXAMPLE = 4000  # 30 x 4000 = 1.2e5 ticks per run, plus the replay tests
@@ -140,5 +141,14 @@ def test_pathological_values_alone_agree() -> None:
     script.append(("tick", t - 5, 0.0, 0.0, True, 0))  # decreasing timestamp
     ref = run_reference(Params(), script)
     assert ref == run_native(Params(), script)
-    assert not math.isnan(len(ref))
+    # what the core must do with them (core.cpp step 1): a non-finite sample
+    # latches SENSOR_NON_FINITE with zero torque; time going back latches
+    # TIME_NON_MONOTONIC.
+    ticks = [ROW.unpack(r) for r in ref if len(r) == ROW.size]
+    fed = [s for s in script if s[0] == "tick"]
+    assert len(ticks) == len(fed)
+    for step, row in zip(fed, ticks, strict=True):
+        if not (math.isfinite(step[2]) and math.isfinite(step[3])):
+            assert row[-1] & ErrorBit.SENSOR_NON_FINITE and row[10] == 0.0, step
+    assert ticks[-1][-1] & ErrorBit.TIME_NON_MONOTONIC
     COMPARED_TICKS["pathological values"] += sum(1 for s in script if s[0] == "tick")

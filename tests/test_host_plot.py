@@ -12,10 +12,10 @@ from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import create_run_dir
 from legswing.host.run.read import read_run
 
-from tests.host_device import NativeDevice, RefDevice, capture
+from tests.host_device import NativeDevice, capture
 
 
-def _run(tmp: Path, device: RefDevice | NativeDevice, n: int = 600) -> Path:
+def _run(tmp: Path, device: NativeDevice, n: int = 600) -> Path:
     stream, _ = capture(n, device=device)
     run = create_run_dir(tmp)
     rec = Recorder(run, source="test", host_clock=False)
@@ -25,7 +25,7 @@ def _run(tmp: Path, device: RefDevice | NativeDevice, n: int = 600) -> Path:
 
 
 def test_swing_series_come_from_the_logged_events(tmp_path: Path) -> None:
-    run = read_run(_run(tmp_path, RefDevice(seed=2)))
+    run = read_run(_run(tmp_path, NativeDevice(seed=2)))
     s = swings_of(run)
     z0 = run.sidecar["params"]["z0"]
     ev = run.array("event")
@@ -39,7 +39,8 @@ def test_swing_series_come_from_the_logged_events(tmp_path: Path) -> None:
     assert len(s.error_down) == 0  # 1Mo-1Me-1Ad measures once per swing
     acted = run.array("acted") == 1
     assert np.array_equal(s.torque, run.array("u_applied")[acted])
-    assert s.torque_x[0] == 0.0  # the start kick is swing 0
+    # a start at the bottom kicks at swing 0; a start mid-swing waits for the crossing of swing 1
+    assert s.torque_x[0] == (0.0 if s.first_swing == 0 else 1.0)
     assert np.all(np.diff(s.time_s) >= 0) and set(s.estimates) == {"a1", "b1"}
 
 

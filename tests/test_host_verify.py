@@ -5,27 +5,37 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 
+import numpy as np
 from legswing.host.analysis.verify import verify_run
 from legswing.host.cli.main import main
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import CSV_NAME, create_run_dir
+from legswing.host.run.read import read_run
 from legswing.host.wire import codec as P
+from legswing.sim.reference.params import Params
 
 from tests.host_device import capture
 
 LAMBDA_A = P.param_id("lambda_a")
+Z0 = P.param_id("z0")
+NEW_Z0 = 1.02 * Params().z0  # a 2 % higher target: every later decision depends on it
 
-# A session: set while running (rejected: busy), stop, set (accepted), start,
-# e-stop, start while faulted (rejected), clear, start again.
+# A session on the firmware's own command handling (the native device starts
+# the trial itself at frame 20): set while running (rejected: busy), stop, set
+# a new target z0 (accepted) and a learning rate out of range (rejected),
+# start, a long run that acts and adapts towards the new target, e-stop, start while faulted
+# (rejected), clear, start again.
+RESTART = 460  # frame of the last, accepted Start
 SESSION: dict[int, list[P.Message]] = {
-    10: [P.SetParam(id=LAMBDA_A, value=0.5)],
+    30: [P.SetParam(id=LAMBDA_A, value=0.5)],
     50: [P.Stop()],
-    55: [P.SetParam(id=LAMBDA_A, value=0.5), P.SetParam(id=LAMBDA_A, value=7.0)],
+    55: [P.SetParam(id=Z0, value=NEW_Z0), P.SetParam(id=LAMBDA_A, value=7.0)],
     60: [P.Start()],
-    150: [P.Estop()],
-    155: [P.Start()],
-    160: [P.ClearFaults(), P.Start()],
+    450: [P.Estop()],
+    455: [P.Start()],
+    RESTART: [P.ClearFaults(), P.Start()],
 }
+FRAMES = 560
 
 
 def _record(stream: bytes, tmp: Path) -> Path:
@@ -37,13 +47,19 @@ def _record(stream: bytes, tmp: Path) -> Path:
 
 
 def test_a_whole_session_verifies_bit_for_bit(tmp_path: Path) -> None:
-    stream, frames = capture(400, commands=SESSION)
-    res = verify_run(_record(stream, tmp_path))
+    stream, frames = capture(FRAMES, commands=SESSION)
+    run = _record(stream, tmp_path)
+    res = verify_run(run)
     assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""
     assert res.verified_ticks == 5 * len(frames) and res.skipped_ticks == 0
     assert res.ops == 10  # autostart + the nine commands above, each logged before its tick
     assert res.decisions > 5 and res.compared_values > 10 * res.decisions
     assert res.ok
+    # the new target was in force while the law acted and adapted, so a
+    # firmware that applied another value than it logged would not verify
+    rd = read_run(run)
+    adapted = np.flatnonzero(rd.array("adapted") > 0)
+    assert np.count_nonzero((adapted > 5 * 60) & (adapted < 5 * 450)) >= 2
 
 
 def _tamper(run: Path, column: str, pick: int = 0) -> int:
@@ -80,14 +96,14 @@ def test_one_flipped_bit_is_the_first_difference(tmp_path: Path, capsys) -> None
 
 
 def test_lost_frames_skip_to_the_next_start(tmp_path: Path) -> None:
-    _, frames = capture(300, commands=SESSION)
+    _, frames = capture(FRAMES, commands=SESSION)
     # frames 100..102 never arrive: the state after them is unknown
     stream = b"".join(frames[:100] + frames[103:])
     res = verify_run(_record(stream, tmp_path))
     assert res.mismatch is None
     assert any("gap after seq 99" in n for n in res.notes)
-    # from frame 103 to the accepted start at frame 160 (tick 1: after clear)
-    assert res.skipped_ticks == 5 * (160 - 103) + 1
+    # from frame 103 to the accepted start at frame RESTART (tick 1: after clear)
+    assert res.skipped_ticks == 5 * (RESTART - 103) + 1
     assert res.verified_ticks == 5 * (len(frames) - 3) - res.skipped_ticks
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -10,46 +11,45 @@ from legswing.sim.event_loop import run_event_loop, start_omega
 from legswing.sim.imu import ImuConfig, ImuModel, ideal_imu
 from legswing.sim.metrics import settle_period, variant_params
 from legswing.sim.motor import ideal_motor
-from legswing.sim.pendulum import Pendulum, integrate
+from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import TickPlant
-from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
-from legswing.sim.reference.core import performance
-from legswing.sim.reference.params import default_params
+from legswing.sim.reference.params import default_params, param_values
+
+from legswing import _native
 
 TRUE = Pendulum.point_mass(1.889, 0.0889, 1.0)  # paper Sec. 4.1
 
 
-def manual_loop(plant: Pendulum, p: object, periods: int, start_error: float) -> list[tuple]:
-    """The paper's loop written out by hand with the reference's on_event."""
-    state = AdaptState()
-    adapt_reset(state, p)  # type: ignore[arg-type]
-    t, omega, direction, rising = 0.0, start_omega(p, start_error), 1, 0  # type: ignore[arg-type]
-    records = []
-    torque, t_end = 0.0, 0.0
-    while True:
-        r = on_event(p, state, direction, performance(p, direction, omega))  # type: ignore[arg-type]
-        records.append((t, direction, r.u_applied, r.pred_error, tuple(state.a), tuple(state.b)))
-        rising += direction > 0
-        if direction > 0 and rising > periods:
-            return records
-        if r.acted:
-            torque, t_end = r.u_applied, t + p.t_s  # type: ignore[attr-defined]
-        theta = 0.0
-        seg = integrate(plant, torque, t, t_end, theta, omega, -direction) if t < t_end else None
-        if seg is None or not seg.crossed:
-            if seg is not None:
-                t, theta, omega = seg.t, seg.theta, seg.omega
-            seg = integrate(plant, 0.0, t, t + 60.0, theta, omega, -direction)
-        t, omega, direction = seg.t, seg.omega, -direction
-
-
-@pytest.mark.parametrize("variant", ["1Mo-1Me-1Ad", "2Mo-2Me-2Ad"])
-def test_event_loop_equals_a_hand_written_loop(variant: str) -> None:
+@pytest.mark.parametrize("variant", ["1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad"])
+def test_event_loop_decisions_are_the_firmware_cores(variant: str) -> None:
+    # The loop's controller is the real one: the C++ core's on_event (through
+    # the binding), fed the z the loop measured at each crossing, decides the
+    # same pulses and estimates, bit for bit.
     p = variant_params(default_params(), variant, True)
-    trace = run_event_loop(TRUE, p, 6, 0.3)
-    manual = manual_loop(TRUE, p, 6, 0.3)
-    got = [(e.t, e.direction, e.u_applied, e.pred_error, e.a, e.b) for e in trace.events]
-    assert got == manual  # same floats: the loop adds nothing of its own
+    trace = run_event_loop(TRUE, p, 8, 0.3)
+    native = _native.event_sequence(param_values(p), [e.direction for e in trace.events],
+                                    [e.z for e in trace.events])
+    assert len(native) == len(trace.events) > 8
+    for e, row in zip(trace.events, native, strict=True):
+        acted, adapted, pred_error, dz, u_cmd, u_applied, a1, b1, _c1, a2, b2, _c2, a3, b3, _c3 = row
+        assert (e.acted, e.adapted, e.u_applied, e.u_cmd) == (acted, adapted, u_applied, u_cmd)
+        assert _same(e.pred_error, pred_error) and _same(e.dz, dz)
+        assert e.a == (a1, a2, a3) and e.b == (b1, b2, b3)
+
+
+def _same(x: float, y: float) -> bool:
+    return x == y or (math.isnan(x) and math.isnan(y))
+
+
+def test_event_loop_conserves_energy_without_torque_or_damping() -> None:
+    # An analytical invariant, independent of the loop's code: with c = 0 and
+    # the torque clamped to 0, every crossing has the start's speed.
+    plant = Pendulum.point_mass(1.889, 0.0, 1.0)
+    p = dataclasses.replace(variant_params(default_params(), "2Mo-2Me-1Ad", False), u_max=0.0, u_min=0.0)
+    trace = run_event_loop(plant, p, 5, 0.3)
+    speeds = np.array([abs(e.omega) for e in trace.events])
+    assert len(speeds) >= 10 and np.all(np.abs(speeds - start_omega(p, 0.3)) < 1e-8)
+    assert all(e.u_applied == 0.0 for e in trace.events)
 
 
 def test_one_model_acts_only_at_rising_crossings() -> None:
