@@ -27,7 +27,6 @@ from legswing.host.record.recorder import Recorder  # noqa: E402
 from legswing.host.run.folder import create_run_dir  # noqa: E402
 from legswing.host.run.read import read_run  # noqa: E402
 from legswing.host.wire import codec as P  # noqa: E402
-
 from tests.host_device import NativeDevice, capture, corrupt  # noqa: E402
 
 RATE_HZ = 200.0

@@ -27,6 +27,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+
 from legswing.host.target import qemu as qemu_impl
 from legswing.host.target.build import (
     LEGACY_PLATFORM_FLAGS,

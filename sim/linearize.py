@@ -26,10 +26,11 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from scipy.optimize import brentq
+
 from legswing.sim.pendulum import ATOL, RTOL, Pendulum, integrate
 from legswing.sim.reference.core import performance
 from legswing.sim.reference.params import Params, Perf, default_params
-from scipy.optimize import brentq
 
 # Paper Sec. 4.1: nominal model and its uncertainty box.
 PAPER_NOMINAL = {"m": 1.0, "c": 0.0, "length": 1.0}

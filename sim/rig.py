@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from legswing.sim.imu import ImuConfig, ImuModel
 from legswing.sim.motor import MotorConfig, MotorModel
 from legswing.sim.plant import RigConfig, TickPlant

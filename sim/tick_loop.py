@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from legswing.sim.imu import ImuModel
 from legswing.sim.motor import MotorModel
 from legswing.sim.plant import TickPlant

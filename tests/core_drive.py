@@ -11,11 +11,10 @@ from __future__ import annotations
 import struct
 from typing import Any
 
+from legswing import _native
 from legswing.host.analysis.replay import param_values
 from legswing.sim.reference import core as ref
 from legswing.sim.reference.params import Params, params_from_mapping
-
-from legswing import _native
 
 # t_us theta_f omega_f event event_lag z acted adapted pred_error u_cmd u_applied
 # a1 b1 c1 a2 b2 c2 a3 b3 c3 mode errors

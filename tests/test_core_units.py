@@ -10,6 +10,7 @@ import dataclasses
 import math
 
 import numpy as np
+
 from legswing.sim.reference import core
 from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.errors import ErrorBit

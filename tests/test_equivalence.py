@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from legswing.sim.reference.errors import ErrorBit
 from legswing.sim.reference.params import PARAM_TABLE, Params, ParamStatus, validate
 from legswing.sim.synthetic import PATHOLOGICAL, swinging_stream
-
 from tests.conftest import COMPARED_TICKS
 from tests.core_drive import ROW, run_native, run_reference
 

@@ -12,11 +12,11 @@ import math
 from dataclasses import dataclass, field
 
 import pytest
+
+from legswing import _native
 from legswing.host.wire import codec as p
 from legswing.sim.reference import core as ref
 from legswing.sim.reference.params import default_params, get_param
-
-from legswing import _native
 
 # A config whose motor can push both ways, so the test pendulum swings
 # under the paper's default (two-sided) torque limits.

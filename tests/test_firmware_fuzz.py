@@ -12,9 +12,9 @@ from __future__ import annotations
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from legswing.host.wire import codec as p
 
 from legswing import _native
+from legswing.host.wire import codec as p
 
 EXAMPLES = 600
 TRIED = {"inputs": 0, "intact_frames": 0, "executed": 0}

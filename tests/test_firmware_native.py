@@ -19,8 +19,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-from legswing.host.target.pio_config import flags
 
+from legswing.host.target.pio_config import flags
 from tests.conftest import IN_CI
 
 ROOT = Path(__file__).resolve().parent.parent

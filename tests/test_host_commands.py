@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from legswing.host.cli.main import main
 from legswing.host.device import commands as K
 from legswing.host.wire import codec as P

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from legswing.host.record.decode import decode_raw
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.columns import INDEX, NAMES
@@ -15,7 +16,6 @@ from legswing.host.run.folder import create_run_dir
 from legswing.host.run.read import read_run
 from legswing.host.run.rows import telemetry_rows
 from legswing.host.wire import codec as P
-
 from tests.host_device import capture, corrupt
 
 

@@ -9,6 +9,7 @@ import struct
 from pathlib import Path
 
 import pytest
+
 from legswing.host.run.columns import COLUMNS, NAMES
 from legswing.host.run.folder import (
     CSV_NAME,

@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from legswing.host.analysis.plot import FIG7_NAME, FIG8_NAME, plot_runs, swings_of
 from legswing.host.cli.main import main
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import create_run_dir
 from legswing.host.run.read import read_run
-
 from tests.host_device import NativeDevice, capture
 
 

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from legswing.host.analysis.verify import verify_run
 from legswing.host.device import commands as K
 from legswing.host.run.read import Run, read_run

@@ -6,6 +6,7 @@ import struct
 from pathlib import Path
 
 import numpy as np
+
 from legswing.host.analysis.verify import verify_run
 from legswing.host.cli.main import main
 from legswing.host.record.recorder import Recorder
@@ -13,7 +14,6 @@ from legswing.host.run.folder import CSV_NAME, create_run_dir
 from legswing.host.run.read import read_run
 from legswing.host.wire import codec as P
 from legswing.sim.reference.params import Params
-
 from tests.host_device import capture
 
 LAMBDA_A = P.param_id("lambda_a")

@@ -10,6 +10,8 @@ import dataclasses
 import math
 
 import pytest
+
+from legswing import _native
 from legswing.host.analysis.replay import param_values
 from legswing.sim.reference.params import (
     PARAM_IDS,
@@ -19,8 +21,6 @@ from legswing.sim.reference.params import (
     set_param,
     validate,
 )
-
-from legswing import _native
 from tests.conftest import bits
 
 

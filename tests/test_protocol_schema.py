@@ -8,9 +8,9 @@ from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from legswing.host.wire import codec as p
 
 from legswing import _native
+from legswing.host.wire import codec as p
 
 ROOT = Path(__file__).resolve().parent.parent
 

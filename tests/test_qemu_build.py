@@ -12,6 +12,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+
 from legswing.host.target import pio_config
 from legswing.host.target.build import (
     INI,
@@ -25,7 +26,6 @@ from legswing.host.target.build import (
     target_flags,
 )
 from legswing.host.target.qemu import QEMU, run_harness
-
 from tests.conftest import IN_CI
 
 # Fused multiply-add mnemonics of FPv5 (ARMv7-M ARM A7.7: VFMA, VFMS, VFNMA,

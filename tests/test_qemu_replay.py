@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from legswing.host.analysis.replay import replay_file, run, write_stream
 from legswing.host.target import qemu as qemu_impl
 from legswing.host.target.build import LEGACY_PLATFORM_FLAGS, TargetError
 from legswing.sim.reference.params import Params, ParamStatus, validate
 from legswing.sim.reference.replay import Outputs
 from legswing.sim.synthetic import Stream, random_stream, swinging_stream
-
 from tests.conftest import COMPARED_TICKS, first_column_mismatch
 from tests.test_qemu_build import FUSED, disassembly, require_harness
 

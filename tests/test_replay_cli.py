@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from legswing.host.cli.main import main
 
 PATHOLOGICAL_INPUT = """t_us,theta,omega,fresh

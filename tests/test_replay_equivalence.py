@@ -13,10 +13,10 @@ import itertools
 
 import numpy as np
 import pytest
+
 from legswing.host.analysis.replay import run
 from legswing.sim.reference.params import Params
 from legswing.sim.synthetic import swinging_stream
-
 from tests.conftest import COMPARED_TICKS, first_column_mismatch
 
 COMBOS = list(itertools.product((0, 1, 2), (0, 1), (0, 1)))  # variant, formulation, perf

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+
 from legswing.host.cli.main import main
 from legswing.sim.reproduce import default_config, reproduce
 from legswing.sim.sweep import SweepConfig, grid, run_sweep

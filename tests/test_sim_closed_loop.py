@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+
+from legswing import _native
 from legswing.sim.event_loop import run_event_loop, start_omega
 from legswing.sim.imu import ImuConfig, ImuModel, ideal_imu
 from legswing.sim.metrics import settle_period, variant_params
@@ -14,8 +16,6 @@ from legswing.sim.motor import ideal_motor
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import TickPlant
 from legswing.sim.reference.params import default_params, param_values
-
-from legswing import _native
 
 TRUE = Pendulum.point_mass(1.889, 0.0889, 1.0)  # paper Sec. 4.1
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
 from legswing.sim.linearize import (
     energy_params,
     interval_map,

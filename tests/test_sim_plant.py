@@ -6,10 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from legswing.sim.pendulum import Pendulum, eq6_literal_rhs, integrate
-from legswing.sim.plant import RigConfig, TickPlant
 from scipy.integrate import solve_ivp
 from scipy.special import ellipk
+
+from legswing.sim.pendulum import Pendulum, eq6_literal_rhs, integrate
+from legswing.sim.plant import RigConfig, TickPlant
 
 
 def exact_period(g: float, length: float, omega_bottom: float) -> float:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from legswing.sim.motor import MotorConfig, joint_torque
 from legswing.sim.rig import RigSetup, rig_params, run_trial, summarize
 

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 import pytest
+
 from legswing.host.device.param_plan import UnreachableParams, plan_changes
 from legswing.host.run.read import read_run
 from legswing.host.twin.twin import TwinError, TwinOptions, build_setup, run_twin

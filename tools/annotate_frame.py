@@ -23,6 +23,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tools"))
 
 import gen_protocol  # noqa: E402
+
 from legswing.host.wire import codec as p  # noqa: E402
 
 DOC = ROOT / "docs" / "protocol.md"

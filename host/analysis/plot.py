@@ -26,6 +26,7 @@ matplotlib.use("Agg")  # files only: no display needed, same output everywhere
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy.typing as npt  # noqa: E402
+
 from legswing.host.run.read import Run, read_run  # noqa: E402
 from legswing.sim.reference.autogen.codes import VARIANT_LABELS  # noqa: E402
 

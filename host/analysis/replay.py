@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from legswing.host.params_file import ParamsFileError, load_params
 from legswing.sim.reference.params import (
     Params,

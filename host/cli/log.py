@@ -34,6 +34,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    f"(default {HANDSHAKE_TIMEOUT_S:g})")
     p.add_argument("--status-every", type=float,
                    help="seconds between status lines (default 0.5 on a terminal, else 5)")
+    p.add_argument("--run-file", type=Path,
+                   help="write {\"run\": PATH} to this file once the run folder exists "
+                        "(for programs that drive the logger)")
     p.add_argument("--no-host-time", dest="host_time", action="store_false",
                    help="leave the host_s column empty (for simulated-time sources: the twin)")
     p.set_defaults(func=_log_main)
@@ -69,7 +72,8 @@ def _log_main(args: argparse.Namespace) -> int:
         summary = log(args.port, args.out, raw=args.raw, baudrate=args.baud,
                       duration=args.duration, status=sys.stderr,
                       status_every=args.status_every,
-                      handshake_timeout=args.handshake_timeout, host_time=args.host_time)
+                      handshake_timeout=args.handshake_timeout, host_time=args.host_time,
+                      run_file=args.run_file)
     except (PortError, LoggerError, RelayBusyError, RunFolderError) as exc:
         raise UserError(str(exc)) from None
     print(format_log_summary(summary))

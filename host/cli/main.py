@@ -13,9 +13,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from legswing.host.errors import UserError
-
 from legswing import __version__
+from legswing.host.errors import UserError
 
 __all__ = ["UserError", "build_parser", "main"]
 

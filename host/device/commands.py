@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import serial
+
 from legswing.host.device import relay as control
 from legswing.host.device.port import DEFAULT_BAUD, PortError, open_port
 from legswing.host.wire import codec as P

@@ -29,7 +29,7 @@ from legswing.host.device.port import DEFAULT_BAUD, Link
 from legswing.host.device.relay import RelayServer
 from legswing.host.record.recorder import Recorder
 from legswing.host.record.status import RateMeter, status_line
-from legswing.host.run.folder import create_run_dir
+from legswing.host.run.folder import create_run_dir, write_json_atomic
 from legswing.host.wire import codec as P
 
 HANDSHAKE_TIMEOUT_S = 3.0
@@ -144,6 +144,7 @@ def log(
     handshake_timeout: float = HANDSHAKE_TIMEOUT_S,
     stop: threading.Event | None = None,
     host_time: bool = True,
+    run_file: Path | None = None,
 ) -> LogSummary:
     """Record ``port`` into a new run folder under ``out`` until stopped.
 
@@ -151,6 +152,9 @@ def log(
     clock is simulated (the twin at ``--speed max``) the arrival time says
     nothing about the device, and without it the same input gives the same
     ``ticks.csv`` byte for byte.
+
+    ``run_file``, if given, receives ``{"run": PATH}`` as soon as the run folder
+    exists: how a program driving the logger learns where it records.
     """
     link = Link(port, baudrate)
     link.open()
@@ -164,6 +168,8 @@ def log(
         with sigterm_as_interrupt():
             hs = handshake(link, seqs, handshake_timeout)
             run = create_run_dir(out)
+            if run_file is not None:
+                write_json_atomic(run_file, {"run": str(run)})
             rec = Recorder(run, source=f"log {port}", raw_capture=raw)
             rec.reply_listeners.append(relay.broadcast)
             t0 = time.monotonic()

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
 from legswing.host.run.columns import COLUMN_KINDS
 from legswing.host.run.folder import CSV_NAME, RunFolderError, read_sidecar
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+
 from legswing.host.target.build import INSTALL_HINT, TargetBuild, TargetError, build_harness
 from legswing.sim.reference.params import PARAM_TABLE, Params, param_values
 from legswing.sim.reference.replay import OUTPUT_COLUMNS, Outputs

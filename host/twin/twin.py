@@ -27,6 +27,7 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 import termios
 import time
 import tty
@@ -36,6 +37,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
+
 from legswing.host.device import relay as control
 from legswing.host.device.commands import CommandError, await_relay_reply
 from legswing.host.device.param_plan import plan_changes
@@ -189,6 +191,9 @@ class _Device:
         self.held = True  # the plant waits at its initial state until the trial starts
         self.tick_count = 0
         self.rx = bytearray()  # host bytes not yet handed to the firmware
+        # Swings are counted from the telemetry the firmware sends, as a user
+        # watching the stream would count them, not from its memory.
+        self.telemetry = P.FrameDecoder()
         self.rising_events = 0
         self._pace_origin: tuple[float, int] | None = None
 
@@ -210,11 +215,18 @@ class _Device:
             joint = 0.0  # a cable cannot push
         if not self.held:
             self.plant.step(joint)
-        if self.fw.output()["event"] == 1 and self.fw.mode == P.Mode.RUNNING:
-            self.rising_events += 1
+        self._count_swings(tx)
         self.tick_count += 1
         if self.realtime:
             self._pace()
+
+    def _count_swings(self, tx: bytes) -> None:
+        """Rising crossings decided while the trial runs, from telemetry frames."""
+        if not tx:
+            return
+        for msg in self.telemetry.feed(tx):
+            if isinstance(msg, P.Telemetry) and msg.mode == P.Mode.RUNNING:
+                self.rising_events += sum(1 for d in msg.decisions if d.event == 1)
 
     def _pace(self) -> None:
         now = time.monotonic()
@@ -326,9 +338,9 @@ def _die_with_parent() -> None:
         ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
-def _start_logger(port: str, out: Path, realtime: bool) -> subprocess.Popen[str]:
+def _start_logger(port: str, out: Path, realtime: bool, run_file: Path) -> subprocess.Popen[str]:
     cmd = [sys.executable, "-m", "legswing", "log", "--port", port, "--out", str(out), "--raw",
-           "--status-every", "3600"]
+           "--status-every", "3600", "--run-file", str(run_file)]
     if not realtime:
         cmd.append("--no-host-time")
     preexec = _die_with_parent if sys.platform.startswith("linux") else None
@@ -360,11 +372,12 @@ def _stop_logger(logger: subprocess.Popen[str], slave: int) -> str:
     return out
 
 
-def _run_path(logger_stdout: str) -> Path:
-    for line in logger_stdout.splitlines():
-        if line.startswith("run: "):
-            return Path(line[5:].strip())
-    raise TwinError(f"legswing log did not report its run folder: {logger_stdout!r}")
+def _run_path(run_file: Path) -> Path:
+    """The run folder the logger reported through ``--run-file``."""
+    try:
+        return Path(json.loads(run_file.read_text())["run"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise TwinError(f"legswing log did not report its run folder in {run_file}") from None
 
 
 def _set_params(dev: _Device, port: str, target: Params) -> None:
@@ -388,8 +401,9 @@ def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> Tw
     realtime = opts.speed == "realtime"
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.monotonic()
-    with _pty() as (master, slave, port):
-        logger = _start_logger(port, out, realtime)
+    with _pty() as (master, slave, port), tempfile.TemporaryDirectory(prefix="legswing-twin-") as tmp:
+        run_file = Path(tmp) / "run.json"
+        logger = _start_logger(port, out, realtime, run_file)
         try:
             dev = _Device(setup, master, realtime)
             _progress(progress, f"twin: {setup.description}; {opts.variant}"
@@ -419,14 +433,14 @@ def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> Tw
                     _progress(progress, f"  swing {shown}/{opts.swings} at t = {dev.sim_seconds:.1f} s")
             dev.command(port, P.Stop())
             dev.free_run(STOP_TAIL_TICKS)
-            logger_out = _stop_logger(logger, slave)
+            _stop_logger(logger, slave)
+            run = _run_path(run_file)
         except BaseException:
             if logger.poll() is None:
                 logger.kill()
                 logger.wait()
             raise
     wall = time.monotonic() - wall0
-    run = _run_path(logger_out)
     result = _summarise(run, dev, wall)
     _write_twin_json(run, opts, setup, result)
     return result

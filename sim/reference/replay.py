@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+
 from legswing.sim.reference.core import core_start, core_step, new_state
 from legswing.sim.reference.params import Params
 
