@@ -58,18 +58,21 @@ class SimImu : public app::Imu {
   }
 };
 
+// The next received byte, or -1 (app::Link::read's contract) when none waits.
+int pop_byte(std::deque<uint8_t>& q) {
+  if (q.empty()) return -1;
+  const int b = q.front();
+  q.pop_front();
+  return b;
+}
+
 // USB: the host's bytes wait in rx (USB flow control loses nothing); the
 // firmware's bytes collect in tx until the tick returns them.
 class SimHostLink : public app::Link {
  public:
   std::deque<uint8_t> rx;
   std::string tx;
-  int read() override {
-    if (rx.empty()) return -1;
-    const int b = rx.front();
-    rx.pop_front();
-    return b;
-  }
+  int read() override { return pop_byte(rx); }
   bool write(const uint8_t* data, size_t n) override {
     tx.append(reinterpret_cast<const char*>(data), n);
     return true;
@@ -83,12 +86,7 @@ class SimUart : public app::Link {
   std::deque<uint8_t> tx;               // waiting to go out on the wire
   std::deque<uint8_t> rx;               // received from the ODrive
   std::string log;                      // everything sent, for take_uart()
-  int read() override {
-    if (rx.empty()) return -1;
-    const int b = rx.front();
-    rx.pop_front();
-    return b;
-  }
+  int read() override { return pop_byte(rx); }
   bool write(const uint8_t* data, size_t n) override {
     if (tx.size() + n > kTxCap) return false;
     for (size_t i = 0; i < n; ++i) tx.push_back(data[i]);

@@ -180,11 +180,7 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.suptitle("Rig: error and torque per swing, five seeds, mean $\\pm$ 1 sd (cf. paper Fig. 7)")
-    fig.tight_layout()
-    path = out_dir / "fig7_error_torque.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    paths.append(path)
+    paths.append(_save(fig, out_dir / "fig7_error_torque.png"))
 
     fig, axes = plt.subplots(2, len(masses), figsize=(11, 7), sharex=True, squeeze=False)
     panel = iter("abcd")
@@ -201,9 +197,14 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, ncol=2)
     fig.suptitle("Rig: adapted parameters over time, one line per trial (cf. paper Fig. 8)")
+    paths.append(_save(fig, out_dir / "fig8_parameters.png"))
+    return paths
+
+
+def _save(fig: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
-    path = out_dir / "fig8_parameters.png"
     fig.savefig(path, dpi=120)
     plt.close(fig)
-    paths.append(path)
-    return paths
+    return path

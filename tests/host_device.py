@@ -204,10 +204,6 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
-
-
 def capture(n_frames: int, *, seed: int = 1, commands: dict[int, list[P.Message]] | None = None,
             device: NativeDevice | None = None) -> tuple[bytes, list[bytes]]:
     """A byte stream as a logger would read it: handshake replies, then frames.
@@ -227,3 +223,19 @@ def capture(n_frames: int, *, seed: int = 1, commands: dict[int, list[P.Message]
         out += replies + frame
         frames.append(frame)
     return bytes(out), frames
+
+
+def record(stream: bytes, tmp: Path) -> Path:
+    """``stream`` through the recorder into a new run folder under ``tmp``, as `legswing log` would."""
+    from legswing.host.record.recorder import Recorder
+    from legswing.host.run.folder import create_run_dir
+
+    run = create_run_dir(tmp)
+    rec = Recorder(run, source="test", host_clock=False)
+    rec.feed(stream, None)
+    rec.close("test")
+    return run
+
+
+if __name__ == "__main__":
+    sys.exit(main())

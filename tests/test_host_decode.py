@@ -16,7 +16,7 @@ from legswing.host.run.folder import create_run_dir
 from legswing.host.run.read import read_run
 from legswing.host.run.rows import telemetry_rows
 from legswing.host.wire import codec as P
-from tests.host_device import capture, corrupt
+from tests.host_device import capture, corrupt, record
 
 
 def _bits(x: float) -> bytes:
@@ -52,17 +52,9 @@ def test_rows_carry_every_tick_input_and_decision_exactly() -> None:
     assert rows[4][INDEX["overruns"]] == 3
 
 
-def _run_from(stream: bytes, tmp: Path) -> Path:
-    run = create_run_dir(tmp)
-    rec = Recorder(run, source="test", host_clock=False)
-    rec.feed(stream, None)
-    rec.close("test")
-    return run
-
-
 def test_raw_capture_decodes_to_the_same_rows_as_live(tmp_path: Path) -> None:
     stream, frames = capture(60)
-    live = _run_from(stream, tmp_path / "live")
+    live = record(stream, tmp_path / "live")
     raw = tmp_path / "raw.bin"
     # in arbitrary chunks, as the port delivered them
     raw.write_bytes(stream)

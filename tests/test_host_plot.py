@@ -9,19 +9,13 @@ import pytest
 
 from legswing.host.analysis.plot import FIG7_NAME, FIG8_NAME, plot_runs, swings_of
 from legswing.host.cli.main import main
-from legswing.host.record.recorder import Recorder
-from legswing.host.run.folder import create_run_dir
 from legswing.host.run.read import read_run
-from tests.host_device import NativeDevice, capture
+from tests.host_device import NativeDevice, capture, record
 
 
 def _run(tmp: Path, device: NativeDevice, n: int = 600) -> Path:
     stream, _ = capture(n, device=device)
-    run = create_run_dir(tmp)
-    rec = Recorder(run, source="test", host_clock=False)
-    rec.feed(stream, None)
-    rec.close("test")
-    return run
+    return record(stream, tmp)
 
 
 def test_swing_series_come_from_the_logged_events(tmp_path: Path) -> None:

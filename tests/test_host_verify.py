@@ -9,12 +9,11 @@ import numpy as np
 
 from legswing.host.analysis.verify import verify_run
 from legswing.host.cli.main import main
-from legswing.host.record.recorder import Recorder
-from legswing.host.run.folder import CSV_NAME, create_run_dir
+from legswing.host.run.folder import CSV_NAME
 from legswing.host.run.read import read_run
 from legswing.host.wire import codec as P
 from legswing.sim.reference.params import Params
-from tests.host_device import capture
+from tests.host_device import capture, record
 
 LAMBDA_A = P.param_id("lambda_a")
 Z0 = P.param_id("z0")
@@ -38,17 +37,9 @@ SESSION: dict[int, list[P.Message]] = {
 FRAMES = 560
 
 
-def _record(stream: bytes, tmp: Path) -> Path:
-    run = create_run_dir(tmp)
-    rec = Recorder(run, source="test", host_clock=False)
-    rec.feed(stream, None)
-    rec.close("test")
-    return run
-
-
 def test_a_whole_session_verifies_bit_for_bit(tmp_path: Path) -> None:
     stream, frames = capture(FRAMES, commands=SESSION)
-    run = _record(stream, tmp_path)
+    run = record(stream, tmp_path)
     res = verify_run(run)
     assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""
     assert res.verified_ticks == 5 * len(frames) and res.skipped_ticks == 0
@@ -84,7 +75,7 @@ def _tamper(run: Path, column: str, pick: int = 0) -> int:
 def test_one_flipped_bit_is_the_first_difference(tmp_path: Path, capsys) -> None:
     stream, _ = capture(200, commands=SESSION)
     for column, pick in (("z", 2), ("b1", 30), ("u_applied", 1), ("theta_f", 5)):
-        run = _record(stream, tmp_path / column)
+        run = record(stream, tmp_path / column)
         row = _tamper(run, column, pick)
         res = verify_run(run)
         assert res.mismatch is not None
@@ -99,7 +90,7 @@ def test_lost_frames_skip_to_the_next_start(tmp_path: Path) -> None:
     _, frames = capture(FRAMES, commands=SESSION)
     # frames 100..102 never arrive: the state after them is unknown
     stream = b"".join(frames[:100] + frames[103:])
-    res = verify_run(_record(stream, tmp_path))
+    res = verify_run(record(stream, tmp_path))
     assert res.mismatch is None
     assert any("gap after seq 99" in n for n in res.notes)
     # from frame 103 to the accepted start at frame RESTART (tick 1: after clear)
@@ -109,7 +100,7 @@ def test_lost_frames_skip_to_the_next_start(tmp_path: Path) -> None:
 
 def test_a_run_without_boot_or_start_is_not_a_pass(tmp_path: Path, capsys) -> None:
     _, frames = capture(40)
-    res = verify_run(_record(b"".join(frames[5:]), tmp_path))
+    res = verify_run(record(b"".join(frames[5:]), tmp_path))
     assert res.verified_ticks == 0 and not res.ok
     assert main(["verify", str(res.run)]) == 1
     assert "no tick could be replayed" in capsys.readouterr().out
@@ -122,7 +113,7 @@ def test_a_start_the_firmware_refuses_before_the_core_is_not_a_mismatch(tmp_path
 
     dev = NativeDevice(seed=3, start_at=5)  # far too early: refused
     stream = b"".join(dev.frame()[1] for _ in range(200))
-    res = verify_run(_record(stream, tmp_path))
+    res = verify_run(record(stream, tmp_path))
     assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""
     assert any("refused by the firmware" in n for n in res.notes)
     assert res.ok
