@@ -27,7 +27,9 @@ ROOT = Path(__file__).resolve().parent.parent
 LIB = ROOT / "firmware" / "lib"
 SOURCES = sorted(LIB.glob("*/src/**/*.cpp"))
 INCLUDES = [f"-I{d}" for d in sorted(LIB.glob("*/src"))]
-CORE_FLAGS = flags(ROOT / "platformio.ini", "legswing", "core_flags")
+INI = ROOT / "platformio.ini"
+# [legswing] flags (C and C++) and cxx_flags: every file here is C++.
+CORE_FLAGS = flags(INI, "legswing", "flags") + flags(INI, "legswing", "cxx_flags")
 STRICT = ["-fno-exceptions", "-fno-rtti", "-Werror"]
 # Teensy 4.1 (i.MX RT1062, Cortex-M7 with the double-precision FPv5-D16): the
 # flags PlatformIO's teensy platform passes for board = teensy41.
@@ -66,13 +68,13 @@ def test_flags_come_from_platformio_ini():
 
 
 def test_builds_natively_with_gxx(tmp_path):
-    objs = _compile_all(_tool("g++"), ["-O2"], tmp_path)
+    objs = _compile_all(_tool("g++"), [], tmp_path)
     assert len(objs) == len(SOURCES)
 
 
 def test_builds_for_cortex_m7_without_heap_or_exceptions(tmp_path):
     cxx = _tool("arm-none-eabi-g++")
-    objs = _compile_all(cxx, [*TEENSY, "-O2"], tmp_path)
+    objs = _compile_all(cxx, TEENSY, tmp_path)
     nm = shutil.which("arm-none-eabi-nm") or _tool("arm-none-eabi-nm")
     undefined: set[str] = set()
     for obj in objs:
@@ -123,16 +125,6 @@ def test_fuzz_command_parser_and_frame_decoder(sanitized_objects, tmp_path):
     assert "fuzz: crashes 0" in r.stdout and "failures: 0" in r.stdout
 
 
-def test_identity_build_flags_match_platformio_ini():
-    # main.cpp's kBuildFlags string (sent in the Identity reply) must say what
-    # [env:teensy41] really compiles with, plus the Cortex-M7 flags above.
-    text = (ROOT / "firmware" / "src" / "main.cpp").read_text()
-    m = re.search(r"kBuildFlags =\s*((?:\"[^\"]*\"\s*)+);", text)
-    assert m, "kBuildFlags not found in main.cpp"
-    reported = "".join(re.findall(r"\"([^\"]*)\"", m.group(1))).split()
-    assert reported == flags(ROOT / "platformio.ini", "env:teensy41") + TEENSY
-
-
 def test_teensy_sources_use_no_heap():
     for src in (ROOT / "firmware" / "src").glob("*.[ch]pp"):
         code = re.sub(r"//.*", "", src.read_text())
@@ -146,11 +138,11 @@ def test_fp_mode_guard_writes_fpscr_on_the_target(tmp_path):
                    'void boot() { legswing::app::set_ieee_fp_mode(); }\n')
     asm = tmp_path / "fp.s"
     cxx = _tool("arm-none-eabi-g++")
-    subprocess.run([cxx, *CORE_FLAGS, *STRICT, *TEENSY, "-O2", *INCLUDES, "-S", str(src),
+    subprocess.run([cxx, *CORE_FLAGS, *STRICT, *TEENSY, *INCLUDES, "-S", str(src),
                     "-o", str(asm)], check=True)
     text = asm.read_text()
     assert "vmrs" in text and "vmsr" in text  # FPSCR read and written
     native = tmp_path / "fp_native.s"
-    subprocess.run([_tool("g++"), *CORE_FLAGS, *STRICT, "-O2", *INCLUDES, "-S", str(src),
+    subprocess.run([_tool("g++"), *CORE_FLAGS, *STRICT, *INCLUDES, "-S", str(src),
                     "-o", str(native)], check=True)
     assert "vmsr" not in native.read_text()

@@ -27,16 +27,17 @@ using namespace legswing::app;
 constexpr uint8_t kBnoResetPin = 2;
 constexpr uint32_t kOdriveBaud = 115200;
 
-// Reported by the Identity reply; tests/test_firmware_native.py checks it
-// against platformio.ini [env:teensy41] build_flags.
-constexpr const char* kBuildFlags =
-    "-std=gnu++17 -Wall -Wextra -ffp-contract=off -fno-fast-math -O2 -fno-exceptions -fno-rtti "
-    "-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb";
+// Reported by the Identity reply: the build's own flags, handed over by
+// platformio.ini ([legswing] identity) as a -D, so there is no second copy.
+#ifndef LEGSWING_BUILD_FLAGS
+#error "LEGSWING_BUILD_FLAGS comes from platformio.ini's build_flags: build with `pio run`"
+#endif
+constexpr const char* kBuildFlags = LEGSWING_BUILD_FLAGS;
 
 uint8_t odrive_tx_extra[128];  // Serial1's own transmit buffer is small
 
 teensy::MicrosClock clock_hw;
-teensy::Bno055Imu imu(Wire,            // I2C bus
+teensy::Bno055Imu bno055(Wire,            // I2C bus
                       0x28,            // BNO055 address (ADR pin low)
                       kBnoResetPin,    // RST, for the Teensy 4 start-up problem
                       10000);          // read period (us): the 100 Hz fused output
@@ -45,7 +46,7 @@ teensy::StreamLink odrive_uart(Serial1);
 const AppConfig kConfig = rig_config();  // axes, signs, 7:1 gearing, one-way cable
 OdriveAscii odrive(odrive_uart,                                         // UART to the ODrive
                    odrive_default_config(kConfig.motor_refresh_us));    // axis 0, checksums
-App app(imu,       // Imu
+App app(bno055,    // Imu
         odrive,    // Motor
         host,      // Link to the host
         clock_hw,  // Clock
@@ -65,7 +66,7 @@ void setup() {
   Serial.begin(0);
   Serial1.begin(kOdriveBaud);
   Serial1.addMemoryForWrite(odrive_tx_extra, sizeof odrive_tx_extra);
-  imu.begin();  // a failure shows as IMU bus errors: latched fault, zero torque
+  bno055.begin();  // a failure shows as IMU bus errors: latched fault, zero torque
   app.begin();
   tick_timer.begin(on_tick, 1000);  // 1 kHz
 }

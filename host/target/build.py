@@ -107,10 +107,12 @@ def _option(path: Path, option: str) -> list[str]:
 def target_flags(ini: Path = INI, extra: Sequence[str] = ()) -> list[str]:
     """Compile flags of the Teensy 4.1 build, then ``extra`` (which win)."""
     build_flags = pio_config.flags(ini, ENV_SECTION)
+    # C++-only flags (firmware/pio_cxx_flags.py appends them to CXXFLAGS).
+    cxx_flags = pio_config.flags(ini, "legswing", "cxx_flags")
     unflags = set(_option(ini, "build_unflags"))
     # PlatformIO applies build_flags, then the framework's flags, then
     # removes build_unflags from the result.
-    flags = [f for f in (*build_flags, *PLATFORM_TEENSY41_FLAGS) if f not in unflags]
+    flags = [f for f in (*build_flags, *cxx_flags, *PLATFORM_TEENSY41_FLAGS) if f not in unflags]
     return [*flags, *ANALYSIS_FLAGS, *extra]
 
 
