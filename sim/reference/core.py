@@ -48,6 +48,8 @@ class State:
     have_tick: bool = False
     t_prev_us: int = 0
     last_fresh_us: int = 0
+    have_sample: bool = False
+    theta_sample: float = 0.0
     theta_f: ExpFilter = field(default_factory=ExpFilter)
     omega_f: ExpFilter = field(default_factory=ExpFilter)
     detector: EventDetector = field(default_factory=EventDetector)
@@ -79,10 +81,17 @@ def _elapsed_us(now_us: int, then_us: int) -> float:
     return float(u32(now_us - then_us))
 
 
-def _sample_errors(p: Params, theta: float, omega: float) -> int:
+# Half a turn (rad): fresh samples further apart went over the top (core.cpp).
+_HALF_TURN = 3.141592653589793
+
+
+def _sample_errors(p: Params, s: State, theta: float, omega: float, fresh: bool) -> int:
     if not is_finite(theta) or not is_finite(omega):
         return ErrorBit.SENSOR_NON_FINITE
     if abs_value(theta) > p.theta_max or abs_value(omega) > p.omega_max:
+        return ErrorBit.SENSOR_RANGE
+    # A wrap through +-pi: past theta_max on the way, never a crossing.
+    if fresh and s.have_sample and abs_value(theta - s.theta_sample) > _HALF_TURN:
         return ErrorBit.SENSOR_RANGE
     return 0
 
@@ -100,6 +109,8 @@ def core_reset(s: State, p: Params) -> None:
     s.have_tick = False
     s.t_prev_us = 0
     s.last_fresh_us = 0
+    s.have_sample = False
+    s.theta_sample = 0.0
     filter_reset(s.theta_f)
     filter_reset(s.omega_f)
     detector_reset(s.detector)
@@ -140,11 +151,17 @@ def core_step(
         s.errors |= ErrorBit.TIME_NON_MONOTONIC
     s.t_prev_us = t_us
     s.errors |= u32(hw_faults) & HW_FAULT_MASK
-    bad_sample = _sample_errors(p, theta, omega)
+    bad_sample = _sample_errors(p, s, theta, omega, fresh)
     s.errors |= bad_sample
+    if fresh and is_finite(theta):  # the next fresh sample's neighbour, valid or not
+        s.have_sample = True
+        s.theta_sample = theta
 
-    # 2. Filter and detect, on fresh valid samples only.
+    # 2. Filter and detect, on fresh valid samples only; never across a
+    # rejected sample.
     crossing = Crossing()
+    if fresh and bad_sample != 0:
+        detector_reset(s.detector)
     if fresh and bad_sample == 0:
         s.last_fresh_us = t_us
         th = filter_update(s.theta_f, theta, p.alpha_theta)
@@ -229,6 +246,7 @@ def core_estop(s: State) -> None:
 
 def core_clear_faults(s: State) -> None:
     s.errors = 0
+    s.have_sample = False
     if s.mode == Mode.FAULT:
         s.mode = Mode.IDLE
 

@@ -82,7 +82,7 @@ class Params:
     alpha_theta: float = _p(1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")
     alpha_omega: float = _p(1.0, "-", "exponential filter gain for omega, in (0,1]")
     theta_arm: float = _p(0.05, "rad", "event hysteresis: |theta| must exceed this between events")
-    theta_max: float = _p(6.283185307179586, "rad", "|theta| above this is a sensor fault")
+    theta_max: float = _p(2.0, "rad", "|theta| above this is a latched sensor fault (well below pi)")
     omega_max: float = _p(40.0, "rad/s", "|omega| above this is a sensor fault")
     stale_timeout: float = _p(0.05, "s", "no fresh IMU sample for this long is a fault")
 

@@ -13,9 +13,20 @@ double elapsed_us(uint32_t now_us, uint32_t then_us) {
   return static_cast<double>(static_cast<uint32_t>(now_us - then_us));
 }
 
-uint32_t sample_errors(const Params& p, const Input& in) {
+// Half a turn (rad). theta comes wrapped into [-pi, pi): two fresh samples
+// further apart than this are joined the short way round, over the top
+// (through +-pi), never through the bottom.
+constexpr double kHalfTurn = 3.141592653589793;
+
+uint32_t sample_errors(const Params& p, const State& s, const Input& in) {
   if (!is_finite(in.theta) || !is_finite(in.omega)) return kErrSensorNonFinite;
   if (abs_value(in.theta) > p.theta_max || abs_value(in.omega) > p.omega_max) {
+    return kErrSensorRange;
+  }
+  // A wrap: the pendulum went over the top between two samples, so |theta|
+  // passed pi > theta_max on the way. A range fault, never a crossing (the
+  // sign change there is not theta = 0).
+  if (in.fresh && s.have_sample && abs_value(in.theta - s.theta_sample) > kHalfTurn) {
     return kErrSensorRange;
   }
   return 0;
@@ -41,6 +52,8 @@ void core_reset(State* s, const Params& p) {
   s->have_tick = false;
   s->t_prev_us = 0;
   s->last_fresh_us = 0;
+  s->have_sample = false;
+  s->theta_sample = 0.0;
   filter_reset(&s->theta_f);
   filter_reset(&s->omega_f);
   detector_reset(&s->detector);
@@ -64,11 +77,17 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   }
   s->t_prev_us = in.t_us;
   s->errors |= in.hw_faults & kHwFaultMask;
-  const uint32_t bad_sample = sample_errors(p, in);
+  const uint32_t bad_sample = sample_errors(p, *s, in);
   s->errors |= bad_sample;
+  if (in.fresh && is_finite(in.theta)) {  // the next fresh sample's neighbour, valid or not
+    s->have_sample = true;
+    s->theta_sample = in.theta;
+  }
 
-  // 2. Filter and detect, on fresh valid samples only.
+  // 2. Filter and detect, on fresh valid samples only; a crossing lies
+  // between two consecutive valid samples, never across a rejected one.
   Crossing crossing = {0, 0.0, 0.0};
+  if (in.fresh && bad_sample != 0) detector_reset(&s->detector);
   if (in.fresh && bad_sample == 0) {
     s->last_fresh_us = in.t_us;
     const double th = filter_update(&s->theta_f, in.theta, p.alpha_theta);
@@ -160,6 +179,7 @@ void core_estop(State* s) {
 
 void core_clear_faults(State* s) {
   s->errors = 0;
+  s->have_sample = false;  // the next sample is the new reference for the wrap check
   if (s->mode == kModeFault) s->mode = kModeIdle;
 }
 

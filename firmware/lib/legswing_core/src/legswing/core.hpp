@@ -54,6 +54,8 @@ struct State {
   bool have_tick;          ///< a previous tick exists
   uint32_t t_prev_us;      ///< previous tick's timestamp
   uint32_t last_fresh_us;  ///< last fresh valid sample (or first tick)
+  bool have_sample;        ///< theta_sample holds a fresh valid sample
+  double theta_sample;     ///< theta of the last fresh valid sample (rad, unfiltered)
   ExpFilter theta_f;
   ExpFilter omega_f;
   EventDetector detector;

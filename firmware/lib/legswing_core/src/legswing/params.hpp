@@ -69,7 +69,7 @@ namespace legswing {
   X(alpha_theta, D, 1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")   \
   X(alpha_omega, D, 1.0, "-", "exponential filter gain for omega, in (0,1]")             \
   X(theta_arm, D, 0.05, "rad", "event hysteresis: |theta| must exceed this between events") \
-  X(theta_max, D, 6.283185307179586, "rad", "|theta| above this is a sensor fault")       \
+  X(theta_max, D, 2.0, "rad", "|theta| above this is a latched sensor fault (well below pi)") \
   X(omega_max, D, 40.0, "rad/s", "|omega| above this is a sensor fault")                 \
   X(stale_timeout, D, 0.05, "s", "no fresh IMU sample for this long is a fault")
 
