@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TOOLS = ROOT / "tools"
 # In CI and in a checkout beside the shared folder: ../shared/vendor.
 DEFAULT_TARBALL = ROOT.parent / "shared" / "vendor" / "teensy41-offline-1.58.tar.gz"
