@@ -8,11 +8,14 @@ the crossing and lasts t_s, exactly as the firmware would apply it except
 for the detection lag the tick-level loop (legswing.sim.tick_loop) adds.
 
 z is computed by the reference's ``performance()`` at theta = 0, the
-firmware's own formula.
+firmware's own formula. With ``noise`` the controller sees omega + noise[k]
+at event k (both directions counted), while the recorded error is that of
+the true z: the native engine (legswing_plant's event_loop.cpp) does the same.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from legswing.sim.linearize import horizon_s, omega_of_z
@@ -39,6 +42,7 @@ class EventRecord:
     a: tuple[float, float, float]  # estimates after this event
     b: tuple[float, float, float]
     c: tuple[float, float, float]
+    z_true: float = float("nan")  # z of the true omega (equals z without noise)
 
 
 @dataclass
@@ -57,7 +61,7 @@ class EventTrace:
     def error_pct(self) -> list[float]:
         """Signed % error of z at each period: 100 (z - z0) / z0."""
         z0 = self.params.z0
-        return [100.0 * (e.z - z0) / z0 for e in self.rising()]
+        return [100.0 * (e.z_true - z0) / z0 for e in self.rising()]
 
 
 def start_omega(params: Params, start_error: float) -> float:
@@ -72,11 +76,13 @@ def run_event_loop(
     start_error: float = -0.3,
     rtol: float = RTOL,
     atol: float = ATOL,
+    noise: Sequence[float] = (),
 ) -> EventTrace:
     """Run ``periods`` swing periods from a rising crossing with z = (1+e) z0.
 
     The start is period 0's event: on_event(+1, z) with no pending interval,
     so the first pulse is the deadbeat correction of the initial error.
+    ``noise[k]`` (rad/s) is added to the omega the controller sees at event k.
     """
     state = AdaptState()
     adapt_reset(state, params)
@@ -86,7 +92,8 @@ def run_event_loop(
     torque, pulse_end = 0.0, 0.0
     horizon = horizon_s(plant)
     while True:
-        z = performance(params, direction, omega)
+        k = len(trace.events)
+        z = performance(params, direction, omega + noise[k] if k < len(noise) else omega)
         r = on_event(params, state, direction, z)
         trace.events.append(
             EventRecord(
@@ -95,6 +102,7 @@ def run_event_loop(
                 (state.a[0], state.a[1], state.a[2]),
                 (state.b[0], state.b[1], state.b[2]),
                 (state.c[0], state.c[1], state.c[2]),
+                performance(params, direction, omega),
             )
         )
         if direction > 0 and len(trace.rising()) > periods:

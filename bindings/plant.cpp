@@ -1,0 +1,166 @@
+// Python binding of the portable plant (firmware/lib/legswing_plant): the
+// deterministic sine, one RK4 step, and the batch runner of the native
+// sweep engine, which loops the firmware's own on_event against the RK4
+// pendulum over a table of runs with the GIL released.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cstring>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "legswing/params.hpp"
+#include "legswing/plant/event_loop.hpp"
+#include "legswing/plant/pendulum.hpp"
+#include "legswing/plant/trig.hpp"
+
+namespace py = pybind11;
+using namespace legswing;
+
+namespace {
+
+using F64 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using I32 = py::array_t<int32_t, py::array::c_style | py::array::forcecast>;
+
+// Params in table order, as core.cpp's binding builds them, validated.
+Params params_row(const double* values) {
+  Params p = default_params();
+  uint16_t index = 0;
+#define LEGSWING_BIND_SET_D(name) p.name = values[index];
+#define LEGSWING_BIND_SET_U8(name) p.name = static_cast<uint8_t>(values[index]);
+#define LEGSWING_BIND_SET(name, kind, dflt, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
+  LEGSWING_PARAMS(LEGSWING_BIND_SET)
+#undef LEGSWING_BIND_SET
+#undef LEGSWING_BIND_SET_U8
+#undef LEGSWING_BIND_SET_D
+  const ParamStatus status = validate(p);
+  if (status != kParamOk) {
+    throw std::invalid_argument("invalid parameter set (ParamStatus " + std::to_string(status) + ")");
+  }
+  return p;
+}
+
+void check_index(const int32_t* idx, py::ssize_t n, py::ssize_t limit, const char* what) {
+  for (py::ssize_t i = 0; i < n; ++i) {
+    if (idx[i] < 0 || idx[i] >= limit) throw std::invalid_argument(std::string(what) + " out of range");
+  }
+}
+
+// One closed loop per row of the run table:
+//   plants[run_plant[i]] = (I, G, c, k), horizon[run_plant[i]],
+//   params[run_params[i]] (table order), omega0[i],
+//   noise[run_noise[i]] (omega noise per event, rad/s).
+// Returns error_pct (runs x periods+1, NaN after a stop), rising, events,
+// stopped, steps.
+py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32 run_params,
+                         F64 omega0, F64 noise, I32 run_noise, int32_t periods, double step,
+                         const std::string& integrator) {
+  if (plants.ndim() != 2 || plants.shape(1) != 4) throw std::invalid_argument("plants: shape (P, 4)");
+  if (params.ndim() != 2 || params.shape(1) != kParamCount) {
+    throw std::invalid_argument("params: shape (Q, " + std::to_string(kParamCount) + ")");
+  }
+  if (noise.ndim() != 2) throw std::invalid_argument("noise: shape (S, events)");
+  if (horizon.size() != plants.shape(0)) throw std::invalid_argument("horizon: one per plant");
+  const py::ssize_t n = run_plant.size();
+  if (run_params.size() != n || omega0.size() != n || run_noise.size() != n) {
+    throw std::invalid_argument("run table columns differ in length");
+  }
+  if (periods < 1) throw std::invalid_argument("periods must be at least 1");
+  if (!(step > 0.0)) throw std::invalid_argument("step must be > 0");
+  int32_t method;
+  if (integrator == "taylor") {
+    method = plant::kIntegratorTaylor;
+  } else if (integrator == "rk4") {
+    method = plant::kIntegratorRk4;
+  } else {
+    throw std::invalid_argument("integrator must be 'taylor' or 'rk4'");
+  }
+  check_index(run_plant.data(), n, plants.shape(0), "run_plant");
+  check_index(run_params.data(), n, params.shape(0), "run_params");
+  check_index(run_noise.data(), n, noise.shape(0), "run_noise");
+
+  const py::ssize_t q = params.shape(0);
+  std::vector<Params> sets;
+  sets.reserve(static_cast<size_t>(q));
+  for (py::ssize_t j = 0; j < q; ++j) sets.push_back(params_row(params.data(j, 0)));
+  for (py::ssize_t j = 0; j < plants.shape(0); ++j) {
+    if (!(plants.at(j, 0) > 0.0)) throw std::invalid_argument("plant inertia must be > 0");
+  }
+
+  const py::ssize_t width = periods + 1;
+  py::array_t<double> errors({n, width});
+  py::array_t<int32_t> rising(n), events(n);
+  py::array_t<bool> stopped(n);
+  py::array_t<int64_t> steps(n);
+  {
+    const double* pl = plants.data();
+    const double* hz = horizon.data();
+    const int32_t *rp = run_plant.data(), *rq = run_params.data(), *rn = run_noise.data();
+    const double* w0 = omega0.data();
+    const double* nz = noise.data();
+    const int32_t noise_count = static_cast<int32_t>(noise.shape(1));
+    double* err = errors.mutable_data();
+    int32_t *ri = rising.mutable_data(), *ev = events.mutable_data();
+    bool* st = stopped.mutable_data();
+    int64_t* sp = steps.mutable_data();
+    py::gil_scoped_release release;
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const double* row = pl + 4 * rp[i];
+      const plant::Pendulum pend = {row[0], row[1], row[2], row[3]};
+      const plant::EventRunConfig config = {method, step, hz[rp[i]], w0[i], periods,
+                                            nz + static_cast<py::ssize_t>(rn[i]) * noise_count,
+                                            noise_count};
+      double* out = err + i * width;
+      const plant::EventRunResult r = plant::run_event_loop(pend, sets[rq[i]], config, out);
+      for (py::ssize_t k = r.rising; k < width; ++k) out[k] = __builtin_nan("");
+      ri[i] = r.rising;
+      ev[i] = r.events;
+      st[i] = r.stopped;
+      sp[i] = r.steps;
+    }
+  }
+  py::dict d;
+  d["error_pct"] = errors;
+  d["rising"] = rising;
+  d["events"] = events;
+  d["stopped"] = stopped;
+  d["steps"] = steps;
+  return d;
+}
+
+F64 map_unary(F64 x, double (*f)(double)) {
+  F64 y(x.request().shape);
+  const double* src = x.data();
+  double* dst = y.mutable_data();
+  for (py::ssize_t i = 0; i < x.size(); ++i) dst[i] = f(src[i]);
+  return y;
+}
+
+}  // namespace
+
+void bind_plant(py::module_& m) {
+  m.attr("TRIG_MAX_ARG") = plant::kTrigMaxArg;
+  m.def("det_sin", [](F64 x) { return map_unary(x, plant::det_sin); },
+        "the plant's libm-free sine, elementwise");
+  m.def("det_cos", [](F64 x) { return map_unary(x, plant::det_cos); },
+        "the plant's libm-free cosine, elementwise");
+  m.def("plant_rk4_step", [](double inertia, double gravity_moment, double damping,
+                             double stiffness, double theta, double omega, double torque,
+                             double h) {
+    const plant::PlantState y =
+        plant::rk4_step({inertia, gravity_moment, damping, stiffness}, {theta, omega}, torque, h);
+    return py::make_tuple(y.theta, y.omega);
+  });
+  m.def("plant_taylor_step", [](double inertia, double gravity_moment, double damping,
+                                double stiffness, double theta, double omega, double torque,
+                                double h) {
+    plant::TaylorSeries s;
+    plant::taylor_series({inertia, gravity_moment, damping, stiffness}, {theta, omega}, torque, &s);
+    const plant::PlantState y = plant::taylor_eval(s, h);
+    return py::make_tuple(y.theta, y.omega);
+  });
+  m.def("run_event_batch", &run_event_batch, py::arg("plants"), py::arg("horizon"),
+        py::arg("params"), py::arg("run_plant"), py::arg("run_params"), py::arg("omega0"),
+        py::arg("noise"), py::arg("run_noise"), py::arg("periods"), py::arg("step"), py::arg("integrator") = "taylor");
+}

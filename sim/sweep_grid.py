@@ -1,0 +1,216 @@
+"""What a sweep runs: plants x starts x seeds x laws, and the table it returns.
+
+A sweep is a list of closed-loop runs (sim.event_loop's, or the native
+engine's copy-free C++ twin of it). Its axes:
+
+- plants: (m, c) pairs, a regular m x c grid over the paper's box or random
+  draws from it (a Monte Carlo with a stated seed);
+- start errors: z(0) = (1 + e) z0;
+- noise seeds: seed s gives the omega noise the controller sees at each
+  event, ``noise_sd * default_rng(s).standard_normal(2 (periods + 1))``
+  (rad/s); every plant sees the same sequence for the same seed;
+- laws: a named set of parameter values over the base parameters. The
+  paper's six are variant x {adaptive, fixed}; a new law in the core (a
+  ``law`` parameter, say) is one more entry here, nothing else.
+
+Runs are ordered plant-major, then start, seed, law: a block of plants is
+a contiguous block of rows, which is what the executors hand out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.linearize import PAPER_BOX
+from sim.reference.params import VARIANT_NAMES, Params
+
+# The native engine's integrator and step (s): tests/test_sweep_native.py
+# and bench/bench_sweep.py show the agreement with the SciPy reference.
+NATIVE_INTEGRATOR = "taylor"
+NATIVE_STEP_S = 0.1  # one step per 0.1 s pulse; order-18 Taylor series
+
+
+@dataclass(frozen=True)
+class Law:
+    """A control law: parameter values applied over the base parameters."""
+
+    name: str
+    values: tuple[tuple[str, float], ...]  # (parameter name, value)
+
+    def apply(self, base: Params) -> Params:
+        fields = {f.name: f for f in dataclasses.fields(base)}
+        updates: dict[str, float | int] = {}
+        for key, value in self.values:
+            if key not in fields:
+                raise ValueError(f"law {self.name!r}: unknown parameter {key!r}")
+            updates[key] = int(value) if isinstance(getattr(base, key), int) else float(value)
+        return dataclasses.replace(base, **updates)
+
+
+def paper_laws() -> tuple[Law, ...]:
+    """The paper's variants, adaptive then fixed (as sim.sweep orders them)."""
+    return tuple(
+        Law(f"{name} {'adaptive' if adaptive else 'fixed'}",
+            (("variant", float(code)), ("adaptive", float(adaptive))))
+        for name, code in VARIANT_NAMES.items()
+        for adaptive in (1, 0)
+    )
+
+
+def law_by_name(name: str) -> Law:
+    for law in paper_laws():
+        if law.name == name:
+            return law
+    raise ValueError(f"unknown law {name!r}; choose from {', '.join(lw.name for lw in paper_laws())}")
+
+
+def grid_values(lo: float, hi: float, n: int) -> np.ndarray:
+    """n evenly spaced values, the same floats as sim.sweep.grid."""
+    if n < 1:
+        raise ValueError("grid size must be at least 1")
+    if n == 1:
+        return np.array([lo])
+    return np.array([lo + (hi - lo) * i / (n - 1) for i in range(n)])
+
+
+@dataclass(frozen=True)
+class Plants:
+    """The plant axis: masses and damping, one entry per plant."""
+
+    m: np.ndarray  # kg
+    c: np.ndarray  # N*m*s/rad
+    grid_shape: tuple[int, int] | None = None  # (n_m, n_c) when an m-major grid
+    source: str = "grid"
+
+    def __len__(self) -> int:
+        return len(self.m)
+
+    def block(self, lo: int, hi: int) -> Plants:
+        return Plants(self.m[lo:hi], self.c[lo:hi], None, self.source)
+
+
+def box_grid(n_m: int, n_c: int | None = None) -> Plants:
+    """The paper's box as an m-major grid (m outer, c inner)."""
+    n_c = n_m if n_c is None else n_c
+    ms = grid_values(*PAPER_BOX["m"], n_m)
+    cs = grid_values(*PAPER_BOX["c"], n_c)
+    return Plants(np.repeat(ms, len(cs)), np.tile(cs, len(ms)), (len(ms), len(cs)), "grid")
+
+
+def box_draws(n: int, seed: int) -> Plants:
+    """n plants drawn uniformly from the paper's box (numpy default_rng(seed))."""
+    if n < 1:
+        raise ValueError("the number of plants must be at least 1")
+    rng = np.random.default_rng(seed)
+    (m_lo, m_hi), (c_lo, c_hi) = PAPER_BOX["m"], PAPER_BOX["c"]
+    return Plants(rng.uniform(m_lo, m_hi, n), rng.uniform(c_lo, c_hi, n), None, f"monte-carlo seed {seed}")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything a sweep runs; picklable, so a block can go to any worker."""
+
+    params: Params
+    plants: Plants
+    laws: tuple[Law, ...] = field(default_factory=paper_laws)
+    start_errors: tuple[float, ...] = (0.3,)
+    seeds: tuple[int, ...] = (0,)
+    noise_sd: float = 0.0  # rad/s on the omega the controller sees
+    periods: int = 30
+    length: float = 1.0  # m, the point-mass pendulum's rod
+    energy_mass: str = "model"
+    step: float = NATIVE_STEP_S  # native engine's step (s)
+    integrator: str = NATIVE_INTEGRATOR  # native engine: "taylor" or "rk4"
+
+    def __post_init__(self) -> None:
+        if self.periods < 1:
+            raise ValueError("periods must be at least 1")
+        if not self.laws or not self.start_errors or not self.seeds:
+            raise ValueError("every axis needs at least one value")
+        if not (self.noise_sd >= 0.0) or not math.isfinite(self.noise_sd):
+            raise ValueError("noise_sd must be a finite number >= 0")
+
+    @property
+    def runs_per_plant(self) -> int:
+        return len(self.start_errors) * len(self.seeds) * len(self.laws)
+
+    def block(self, lo: int, hi: int) -> SweepSpec:
+        return dataclasses.replace(self, plants=self.plants.block(lo, hi))
+
+    def noise(self) -> np.ndarray:
+        """(seeds, events) omega noise (rad/s); zeros when noise_sd is 0."""
+        events = 2 * (self.periods + 1)
+        if self.noise_sd == 0.0:
+            return np.zeros((len(self.seeds), events))
+        return np.stack([self.noise_sd * np.random.default_rng(s).standard_normal(events)
+                         for s in self.seeds])
+
+    def axes(self) -> dict[str, np.ndarray]:
+        """Per-run axis columns, in run order (plant, start, seed, law)."""
+        n_p, n_e, n_s, n_l = len(self.plants), len(self.start_errors), len(self.seeds), len(self.laws)
+        shape = (n_p, n_e, n_s, n_l)
+        idx = np.indices(shape).reshape(4, -1)
+        return {
+            "plant": idx[0],
+            "m": self.plants.m[idx[0]],
+            "c": self.plants.c[idx[0]],
+            "start_error": np.asarray(self.start_errors, dtype=float)[idx[1]],
+            "seed": np.asarray(self.seeds, dtype=np.int64)[idx[2]],
+            "law": idx[3],
+        }
+
+
+@dataclass
+class SweepTable:
+    """One row per run: axes, settling periods (-1 = never), final error."""
+
+    spec: SweepSpec
+    columns: dict[str, np.ndarray]
+    error_pct: np.ndarray  # (runs, periods + 1), NaN after a stop
+
+    @property
+    def law_names(self) -> list[str]:
+        return [law.name for law in self.spec.laws]
+
+    def select(self, law: int, start: int = 0, seed: int = 0) -> np.ndarray:
+        """Row indices of one law, start and seed, in plant order."""
+        n_e, n_s, n_l = len(self.spec.start_errors), len(self.spec.seeds), len(self.spec.laws)
+        per_plant = n_e * n_s * n_l
+        offset = (start * n_s + seed) * n_l + law
+        return np.arange(offset, len(self.spec.plants) * per_plant, per_plant)
+
+
+def settle_periods(error_pct: np.ndarray, stopped: np.ndarray, threshold_pct: float) -> np.ndarray:
+    """sim.metrics.settle_period for every run at once (-1 for None).
+
+    A stopped run is never settled (the loop appends -100 %).
+    """
+    below = np.abs(error_pct) < threshold_pct  # NaN compares False
+    trailing = np.cumprod(below[:, ::-1], axis=1).sum(axis=1)
+    settle = error_pct.shape[1] - trailing
+    return np.where((trailing == 0) | stopped, -1, settle).astype(np.int32)
+
+
+def finish_table(spec: SweepSpec, error_pct: np.ndarray, stopped: np.ndarray,
+                 steps: np.ndarray | None = None) -> SweepTable:
+    """Axes plus the metrics every engine reports the same way."""
+    columns = spec.axes()
+    columns["settle_2"] = settle_periods(error_pct, stopped, 2.0)
+    columns["settle_10"] = settle_periods(error_pct, stopped, 10.0)
+    columns["final_error_pct"] = np.where(stopped, -100.0, error_pct[:, -1])
+    columns["stopped"] = stopped.astype(bool)
+    if steps is not None:
+        columns["steps"] = steps
+    return SweepTable(spec, columns, error_pct)
+
+
+def concat_tables(spec: SweepSpec, parts: list[SweepTable]) -> SweepTable:
+    """Blocks of plants back into one table (parts in plant order)."""
+    error_pct = np.concatenate([p.error_pct for p in parts])
+    columns = {k: np.concatenate([p.columns[k] for p in parts]) for k in parts[0].columns}
+    columns.update({k: v for k, v in spec.axes().items() if k in ("plant", "m", "c")})
+    return SweepTable(spec, columns, error_pct)
