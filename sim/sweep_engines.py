@@ -1,15 +1,15 @@
 """Run a block of a sweep: the native engine or the SciPy reference.
 
-native: one call into ``sim._native.run_event_batch``, which loops the
+native: one call into ``legswing._native.run_event_batch``, which loops the
 firmware's own ``on_event`` (adaptive.cpp) against the RK4 pendulum of
 firmware/lib/legswing_plant with the GIL released.
 
-scipy: sim.event_loop.run_event_loop (solve_ivp, DOP853, rtol 1e-10) with
+scipy: legswing.sim.event_loop.run_event_loop (solve_ivp, DOP853, rtol 1e-10) with
 the Python reference of the core, one run at a time; the reference the
 native engine is checked against.
 
 Both take the same plant (Pendulum.point_mass), parameters, start speed and
-noise, and return the same table (sim.sweep_grid.finish_table).
+noise, and return the same table (legswing.sim.sweep_grid.finish_table).
 """
 
 from __future__ import annotations
@@ -18,11 +18,11 @@ import math
 
 import numpy as np
 
-from sim.event_loop import run_event_loop, start_omega
-from sim.linearize import energy_params, horizon_s
-from sim.pendulum import Pendulum
-from sim.reference.params import Params, param_values
-from sim.sweep_grid import SweepSpec, SweepTable, finish_table
+from legswing.sim.event_loop import run_event_loop, start_omega
+from legswing.sim.linearize import energy_params, horizon_s
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.reference.params import Params, param_values
+from legswing.sim.sweep_grid import SweepSpec, SweepTable, finish_table
 
 ENGINES = ("native", "scipy")
 
@@ -55,7 +55,7 @@ def run_block_scipy(spec: SweepSpec) -> SweepTable:
 
 
 def run_block_native(spec: SweepSpec) -> SweepTable:
-    from sim import _native
+    from legswing import _native
 
     ms, cs = spec.plants.m.tolist(), spec.plants.c.tolist()
     pendulums = [Pendulum.point_mass(m, c, spec.length) for m, c in zip(ms, cs)]

@@ -1,6 +1,6 @@
 """What a sweep runs: plants x starts x seeds x laws, and the table it returns.
 
-A sweep is a list of closed-loop runs (sim.event_loop's, or the native
+A sweep is a list of closed-loop runs (legswing.sim.event_loop, or the native
 engine's copy-free C++ twin of it). Its axes:
 
 - plants: (m, c) pairs, a regular m x c grid over the paper's box or random
@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.linearize import PAPER_BOX
-from sim.reference.params import VARIANT_NAMES, Params
+from legswing.sim.linearize import PAPER_BOX
+from legswing.sim.reference.params import VARIANT_NAMES, Params
 
 # The native engine's integrator and step (s): tests/test_sweep_native.py
 # and bench/bench_sweep.py show the agreement with the SciPy reference.
@@ -52,7 +52,7 @@ class Law:
 
 
 def paper_laws() -> tuple[Law, ...]:
-    """The paper's variants, adaptive then fixed (as sim.sweep orders them)."""
+    """The paper's variants, adaptive then fixed (as legswing.sim.sweep orders them)."""
     return tuple(
         Law(f"{name} {'adaptive' if adaptive else 'fixed'}",
             (("variant", float(code)), ("adaptive", float(adaptive))))
@@ -69,7 +69,7 @@ def law_by_name(name: str) -> Law:
 
 
 def grid_values(lo: float, hi: float, n: int) -> np.ndarray:
-    """n evenly spaced values, the same floats as sim.sweep.grid."""
+    """n evenly spaced values, the same floats as legswing.sim.sweep.grid."""
     if n < 1:
         raise ValueError("grid size must be at least 1")
     if n == 1:
@@ -185,7 +185,7 @@ class SweepTable:
 
 
 def settle_periods(error_pct: np.ndarray, stopped: np.ndarray, threshold_pct: float) -> np.ndarray:
-    """sim.metrics.settle_period for every run at once (-1 for None).
+    """legswing.sim.metrics.settle_period for every run at once (-1 for None).
 
     A stopped run is never settled (the loop appends -100 %).
     """

@@ -1,7 +1,7 @@
 """Spread a sweep over blocks of plants: this process, local processes, or Dask.
 
 Every executor runs the same blocks (contiguous plant ranges) with the same
-function (sim.sweep_engines.run_block) and puts them back in plant order, so
+function (legswing.sim.sweep_engines.run_block) and puts them back in plant order, so
 the table does not depend on where a block ran: bench/bench_sweep.py and
 tests/test_sweep_dask.py check it.
 
@@ -23,8 +23,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any
 
-from sim.sweep_engines import ENGINES, run_block
-from sim.sweep_grid import SweepSpec, SweepTable, concat_tables
+from legswing.sim.sweep_engines import ENGINES, run_block
+from legswing.sim.sweep_grid import SweepSpec, SweepTable, concat_tables
 
 # Plants per block: a native block is ~10 ms per plant, a SciPy one ~0.5 s.
 DEFAULT_BLOCK = {"native": 200, "scipy": 1}

@@ -6,9 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
+
 from legswing.host.cli.main import main
 from legswing.sim.reproduce import default_config, reproduce
 from legswing.sim.sweep import SweepConfig, grid, run_sweep
+from tests.conftest import IN_CI
 
 VARIANTS = ("1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad")
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -68,3 +70,47 @@ def test_parallel_sweep_equals_serial() -> None:
     config = SweepConfig(default_config().params, periods=3)
     ms, cs = grid(1.0, 3.0, 2), grid(0.0, 0.2, 1)
     assert run_sweep(config, ms, cs, workers=2).points == run_sweep(config, ms, cs, workers=1).points
+
+
+def test_sweep_cli_engines_agree_and_write_a_table(tmp_path: Path) -> None:
+    base = ["sim", "sweep", "--grid", "2", "--periods", "6", "--workers", "1", "--no-progress"]
+    assert main([*base, "--engine", "native", "--out", str(tmp_path / "n")]) == 0
+    assert main([*base, "--engine", "scipy", "--out", str(tmp_path / "s")]) == 0
+    native = (tmp_path / "n" / "sweep.csv").read_text().splitlines()
+    scipy = (tmp_path / "s" / "sweep.csv").read_text().splitlines()
+    assert native[0].startswith("plant,m,c,start_error,seed,law,settle_2,settle_10,final_error_pct")
+    assert len(native) == len(scipy) == 1 + 4 * 6
+    for a, b in zip(native[1:], scipy[1:]):
+        fa, fb = a.split(","), b.split(",")
+        assert fa[:8] == fb[:8]  # axes and settling periods
+        assert abs(float(fa[8]) - float(fb[8])) < 0.01
+
+
+def test_sweep_cli_monte_carlo_with_seeds_and_parquet(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    if not IN_CI:
+        pytest.importorskip("pyarrow", reason="pip install 'legswing[parquet]'")
+    import pyarrow.parquet as pq
+
+    argv = ["sim", "sweep", "--monte-carlo", "20", "--mc-seed", "4", "--seeds", "2", "--noise", "0.02",
+            "--laws", "2Mo-2Me-2Ad adaptive", "--start-error", "0.3,-0.2", "--periods", "5",
+            "--workers", "1", "--no-progress", "--format", "parquet", "--per-period", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    assert "2Mo-2Me-2Ad adaptive" in capsys.readouterr().out
+    table = pq.read_table(tmp_path / "sweep.parquet").to_pydict()
+    assert len(table["m"]) == 20 * 2 * 2
+    assert set(table["seed"]) == {0, 1} and set(table["start_error"]) == {0.3, -0.2}
+    assert "err_5" in table and "err_6" not in table
+    assert (tmp_path / "monte_carlo_settle_2.png").read_bytes()[:8] == PNG
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--laws", "PID"], "unknown law 'PID'"),
+    (["--start-error", "a,b"], "--start-error must be numbers"),
+    (["--noise", "-1"], "--noise must be a finite number >= 0"),
+    (["--monte-carlo", "0"], "--monte-carlo must be at least 1"),
+])
+def test_sweep_cli_mistakes_are_one_line(extra: list[str], message: str, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "sweep", "--out", str(tmp_path), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err

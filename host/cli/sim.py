@@ -40,13 +40,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     _common(rep, periods=20)
     rep.set_defaults(func=_reproduce)
 
-    sw = sub.add_parser("sweep", help="settling period over 1 <= m <= 3, 0 <= c <= 0.2")
-    sw.add_argument("--out", type=Path, required=True, help="output folder (heat map, sweep.json)")
+    sw = sub.add_parser("sweep", help="settling period over 1 <= m <= 3, 0 <= c <= 0.2",
+                        description="Plants x starts x noise seeds x laws, on the native engine "
+                                    "(the core's on_event against a C++ pendulum) or the SciPy "
+                                    "reference; a grid over the box or a Monte Carlo draw from it.")
+    sw.add_argument("--out", type=Path, required=True, help="output folder (table, figures)")
     sw.add_argument("--grid", type=int, default=11, help="grid points per axis (default 11)")
+    sw.add_argument("--monte-carlo", type=int, metavar="N",
+                    help="N plants drawn uniformly from the box instead of the grid")
+    sw.add_argument("--mc-seed", type=int, default=1, help="seed of the Monte Carlo draw (default 1)")
+    sw.add_argument("--engine", choices=("native", "scipy"), default="native",
+                    help="native C++ engine (default) or the SciPy reference loop")
     sw.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    sw.add_argument("--start-error", type=float, default=0.3, help="z(0) = (1 + E) z0 (default 0.3)")
+    sw.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run on a Dask scheduler (tcp://HOST:PORT), or 'local' for a loopback "
+                         "LocalCluster of --workers processes (needs legswing[dask])")
+    sw.add_argument("--block", type=int, help="plants per task (default 200 native, 1 scipy)")
+    sw.add_argument("--start-error", default="0.3",
+                    help="z(0) = (1 + E) z0; a comma-separated list is an axis (default 0.3)")
+    sw.add_argument("--seeds", type=int, default=1, help="noise seeds 0..N-1 (default 1)")
+    sw.add_argument("--noise", type=float, default=0.0,
+                    help="sd of the omega noise the controller sees at each event (rad/s, default 0)")
+    sw.add_argument("--laws", help="comma-separated laws (default: the six variant x mode)")
     sw.add_argument("--bounds", choices=("params", "box"), default="params",
                     help="a, b bounds: from the parameters (paper's) or the box's measured range")
+    sw.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                    help="table file format (parquet needs legswing[parquet])")
+    sw.add_argument("--per-period", action="store_true", help="also write every period's error")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     _common(sw, periods=30)
     sw.set_defaults(func=_sweep)
@@ -168,25 +188,60 @@ def _cell(v: int | None) -> str:
 
 def _sweep(args: argparse.Namespace) -> int:
     from legswing.sim.linearize import box_bounds, with_bounds
-    from legswing.sim.sweep import SweepConfig, default_grid, format_table, heatmap, run_sweep
+    from legswing.sim.sweep_grid import SweepSpec, box_draws, box_grid, law_by_name, paper_laws
+    from legswing.sim.sweep_output import (
+        ParquetMissing,
+        format_grid_table,
+        format_summary,
+        grid_heatmap,
+        monte_carlo_figure,
+        table_columns,
+        write_table,
+    )
+    from legswing.sim.sweep_run import DaskMissing, run_sweep_spec
 
     if args.grid < 1 or args.periods < 1:
         raise UserError("--grid and --periods must be at least 1")
-    if args.workers is not None and args.workers < 1:
-        raise UserError("--workers must be at least 1")
+    for name in ("workers", "block", "monte_carlo"):
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise UserError(f"--{name.replace('_', '-')} must be at least 1")
+    if args.seeds < 1:
+        raise UserError("--seeds must be at least 1")
+    if not (args.noise >= 0.0) or not math.isfinite(args.noise):
+        raise UserError(f"--noise must be a finite number >= 0, got {args.noise}")
+    try:
+        starts = tuple(float(v) for v in args.start_error.split(","))
+    except ValueError:
+        raise UserError(f"--start-error must be numbers separated by commas, got {args.start_error!r}") from None
+    try:
+        laws = paper_laws() if not args.laws else tuple(law_by_name(n.strip()) for n in args.laws.split(","))
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     params = _params(args)
     if args.bounds == "box":
         params = with_bounds(params, box_bounds(params, energy_mass=args.energy_mass))
-    config = SweepConfig(params, periods=args.periods, start_error=args.start_error,
-                         energy_mass=args.energy_mass)
-    result = run_sweep(config, *default_grid(args.grid), workers=args.workers,
-                       progress=not args.no_progress)
-    print(format_table(result))
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = heatmap(result, args.out / "sweep_settle_2.png")
-    rows = [dataclasses.asdict(p) for p in result.points]
-    (args.out / "sweep.json").write_text(json.dumps({"periods": args.periods, "points": rows}, indent=1) + "\n")
-    print(f"wrote {path} and {args.out / 'sweep.json'}")
+    plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
+    spec = SweepSpec(params, plants, laws=laws, start_errors=starts, seeds=tuple(range(args.seeds)),
+                     noise_sd=args.noise, periods=args.periods, energy_mass=args.energy_mass)
+    try:
+        table = run_sweep_spec(spec, args.engine, workers=args.workers, scheduler=args.scheduler,
+                               progress=not args.no_progress, block_plants=args.block)
+        path = write_table(table, args.out / f"sweep.{args.format}", args.format, args.per_period)
+    except (DaskMissing, ParquetMissing) as exc:
+        raise UserError(str(exc)) from None
+    if plants.grid_shape is not None:
+        print(format_grid_table(table))
+        figure = grid_heatmap(table, args.out / "sweep_settle_2.png")
+        cols = table_columns(table)
+        rows = [{k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in cols.items()}
+                for i in range(len(cols["m"]))]
+        (args.out / "sweep.json").write_text(
+            json.dumps({"periods": args.periods, "engine": args.engine, "points": rows}, indent=1) + "\n")
+    else:
+        print(format_summary(table))
+        figure = monte_carlo_figure(table, args.out / "monte_carlo_settle_2.png")
+    print(f"wrote {path} and {figure}")
     return 0
 
 

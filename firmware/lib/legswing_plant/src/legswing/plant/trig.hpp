@@ -8,8 +8,10 @@
 // Method: Cody-Waite reduction by pi/2 with pi/2 split in three parts
 // (33 + 33 + 53 bits; n * part is exact for |n| < 2^20), then the fdlibm
 // minimax polynomials on [-pi/4, pi/4] (degree 13 for sin, 14 for cos).
-// Accuracy: within 1 ulp of the true value for |x| <= kTrigMaxArg
-// (tests/test_plant_native.py measures it against libm over 2*10^5 points).
+// Accuracy against glibc's sin/cos (itself within 1 ulp), measured by
+// tests/test_plant_native.py: within 1 ulp for |x| <= 1000 rad (every
+// pendulum angle), within 2 ulp up to kTrigMaxArg (the reduced argument
+// carries no tail, so it loses a bit there).
 // Outside that domain, and for NaN or infinity, the result is NaN.
 #pragma once
 
