@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from legswing.sim.event_loop import run_event_loop, start_omega
 from legswing.sim.linearize import energy_params, horizon_s
 from legswing.sim.pendulum import Pendulum
