@@ -83,19 +83,16 @@ py::array_t<T> empty(py::ssize_t n) {
   return py::array_t<T>(n);
 }
 
-py::dict replay(const std::vector<double>& values, py::array_t<uint32_t, py::array::c_style> t_us,
-                py::array_t<double, py::array::c_style> theta,
-                py::array_t<double, py::array::c_style> omega,
-                py::array_t<uint8_t, py::array::c_style> fresh) {
+// Step the core over arrays, continuing from state s; the output columns of
+// legswing.sim.reference.replay.OUTPUT_COLUMNS.
+py::dict replay_into(const Params& p, State& s, py::array_t<uint32_t, py::array::c_style> t_us,
+                     py::array_t<double, py::array::c_style> theta,
+                     py::array_t<double, py::array::c_style> omega,
+                     py::array_t<uint8_t, py::array::c_style> fresh) {
   const py::ssize_t n = t_us.size();
   if (theta.size() != n || omega.size() != n || fresh.size() != n) {
     throw std::invalid_argument("replay: input arrays differ in length");
   }
-  const Params p = params_checked(values);
-  State s;
-  core_reset(&s, p);
-  core_start(&s, p);
-
   auto col_t = empty<uint32_t>(n);
   auto theta_f = empty<double>(n), omega_f = empty<double>(n), event_lag = empty<double>(n);
   auto z = empty<double>(n), pred = empty<double>(n), u_cmd = empty<double>(n);
@@ -147,6 +144,37 @@ py::dict replay(const std::vector<double>& values, py::array_t<uint32_t, py::arr
   return d;
 }
 
+py::dict replay(const std::vector<double>& values, py::array_t<uint32_t, py::array::c_style> t_us,
+                py::array_t<double, py::array::c_style> theta,
+                py::array_t<double, py::array::c_style> omega,
+                py::array_t<uint8_t, py::array::c_style> fresh) {
+  const Params p = params_checked(values);
+  State s;
+  core_reset(&s, p);
+  core_start(&s, p);
+  return replay_into(p, s, t_us, theta, omega, fresh);
+}
+
+// replay() over a long stream in chunks: the state carries over, so the
+// columns of all chunks equal one replay() of the whole stream.
+class Replayer {
+ public:
+  explicit Replayer(const std::vector<double>& values) : params_(params_checked(values)) {
+    core_reset(&state_, params_);
+    core_start(&state_, params_);
+  }
+  py::dict run(py::array_t<uint32_t, py::array::c_style> t_us,
+               py::array_t<double, py::array::c_style> theta,
+               py::array_t<double, py::array::c_style> omega,
+               py::array_t<uint8_t, py::array::c_style> fresh) {
+    return replay_into(params_, state_, t_us, theta, omega, fresh);
+  }
+
+ private:
+  Params params_;
+  State state_;
+};
+
 // Event-level law over a sequence of (direction, z): for comparing the
 // adaptive update alone. Returns one tuple per event.
 std::vector<py::tuple> event_sequence(const std::vector<double>& values,
@@ -190,6 +218,10 @@ void bind_core(py::module_& m) {
   m.def("replay", &replay, py::arg("params"), py::arg("t_us"), py::arg("theta"), py::arg("omega"),
         py::arg("fresh"));
   m.def("event_sequence", &event_sequence);
+  py::class_<Replayer>(m, "Replayer")
+      .def(py::init<const std::vector<double>&>())
+      .def("run", &Replayer::run, py::arg("t_us"), py::arg("theta"), py::arg("omega"),
+           py::arg("fresh"));
   py::class_<Core>(m, "Core")
       .def(py::init<const std::vector<double>&>())
       .def("start", &Core::start)

@@ -194,6 +194,7 @@ def monte_carlo_figure(table: SweepTable, path: Path, threshold: str = "settle_2
         ax.plot([0.0889], [1.889], marker="x", color="tab:cyan", ms=8, mew=2)
         ax.set_title(f"{name}\nnever < {threshold[7:]} %: {100 * (settle[sel] < 0).mean():.2f} % "
                      f"of {sel.sum()}", fontsize=9)
+        ax.set_xticks([0.0, 0.05, 0.1, 0.15, 0.2])
         ax.set_xlabel("plant damping c (N m s/rad)")
         if k == 0:
             ax.set_ylabel("plant mass m (kg)")
