@@ -12,7 +12,7 @@
 namespace teensy {
 
 // BNO055 over I2C. begin() uses the Adafruit library (chip check, reset,
-// NDOF fusion mode, external crystal); read() does its own 12-byte burst of
+// IMUPLUS fusion mode, external crystal) and sets UNIT_SEL itself; read() does its own 12-byte burst of
 // the gyro (0x14..0x19) and Euler (0x1A..0x1F) registers through Wire so that
 // a bus error is seen: Adafruit's getVector() returns zeros on a failed read.
 // Units as in getVector(): 16 LSB per deg/s and per degree (its
@@ -30,6 +30,9 @@ class Bno055Imu : public legswing::app::Imu {
   legswing::app::ImuStatus read(uint32_t now_us, legswing::app::ImuReading* out) override;
 
  private:
+  bool write_register(uint8_t reg, uint8_t value);
+  int read_register(uint8_t reg);  // -1 on a bus error
+
   TwoWire& wire_;
   Adafruit_BNO055 bno_;
   uint8_t address_;
