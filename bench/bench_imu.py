@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
 from legswing.sim.imu import ImuConfig, ImuModel
 from legswing.sim.motor import MotorModel
 from legswing.sim.plant import RigConfig, TickPlant

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 from bench_target import DEFAULT_QEMU_SRC, build_plugin, find_plugin_header  # bench/ is on the path
+
 from legswing.host.target import qemu as qemu_impl
 from legswing.host.target.build import ROOT, TOOL_PREFIX, target_flags, tool
 from legswing.host.wire import codec

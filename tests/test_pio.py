@@ -12,9 +12,9 @@ import shlex
 from pathlib import Path
 
 import pytest
+
 from legswing.host.target import pio as pio_build
 from legswing.host.target.pio_config import flags
-
 from tests.conftest import IN_CI
 
 INI = pio_build.ROOT / "platformio.ini"

@@ -20,13 +20,13 @@ import math
 
 import numpy as np
 import pytest
+
+from legswing import _native
 from legswing.host.analysis.replay import run
 from legswing.sim.reference.core import Mode
 from legswing.sim.reference.errors import ErrorBit
 from legswing.sim.reference.params import Params, Variant
 from legswing.sim.synthetic import Stream
-
-from legswing import _native
 from tests.conftest import COMPARED_TICKS, first_column_mismatch
 from tests.test_qemu_build import require_harness
 

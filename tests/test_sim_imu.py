@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from legswing.sim.imu import (
     LSB_RAD,
     ImuConfig,
