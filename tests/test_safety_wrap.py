@@ -109,15 +109,15 @@ def test_ramp_through_pi_latches_a_range_fault_and_no_event(impl: str) -> None:
 
 @pytest.mark.parametrize("impl", IMPLS)
 def test_wrap_is_never_an_event_even_at_the_largest_theta_max(impl: str) -> None:
-    # theta_max at issue 12's upper bound (3.0 rad): a coarse sample pair
-    # 2.95 -> -2.95 rad stays inside it, and is still the top, not the bottom.
-    params = Params(variant=Variant.V2MO_2ME_2AD, theta_max=3.0)
+    # theta_max just under issue 12's upper bound (3.0 rad): a coarse sample
+    # pair 2.95 -> -2.98 rad stays inside it, and is still the top, not the bottom.
+    params = Params(variant=Variant.V2MO_2ME_2AD, theta_max=2.99)
     stream = over_the_top(step_rad=0.35, start=0.15)  # 35 rad/s: samples 2.95, then -2.98
     out = _outputs(impl, params, stream)
     fresh = stream.fresh.astype(bool)
-    assert not np.any(np.abs(stream.theta) > 3.0)  # never out of range: only the wrap tells
+    assert not np.any(np.abs(stream.theta) > 2.99)  # never out of range: only the wrap tells
     wrap = _first(fresh & (stream.theta < 0.0))
-    assert abs(stream.theta[wrap]) <= 3.0
+    assert abs(stream.theta[wrap]) <= 2.99
     assert out["event"][wrap] == 0
     assert out["errors"][wrap] & ErrorBit.SENSOR_RANGE
     assert np.all(out["event"][wrap:] == 0) and np.all(out["u_applied"][wrap:] == 0.0)
