@@ -66,12 +66,22 @@ int pop_byte(std::deque<uint8_t>& q) {
   return b;
 }
 
-// USB: the host's bytes wait in rx (USB flow control loses nothing); the
-// firmware's bytes collect in tx until the tick returns them.
+// USB: the device holds at most kRxCap received bytes (the Teensy 4's USB
+// serial buffers, 8 x 512 B); the rest waits on the host side, as USB flow
+// control keeps it there, and moves in as the firmware reads (nothing is
+// lost). The firmware's bytes collect in tx until the tick returns them.
 class SimHostLink : public app::Link {
  public:
-  std::deque<uint8_t> rx;
+  static constexpr size_t kRxCap = 4096;
+  std::deque<uint8_t> host_side;  // written by the host, not yet on the device
+  std::deque<uint8_t> rx;         // on the device
   std::string tx;
+  void refill() {
+    while (rx.size() < kRxCap && !host_side.empty()) {
+      rx.push_back(host_side.front());
+      host_side.pop_front();
+    }
+  }
   int read() override { return pop_byte(rx); }
   bool write(const uint8_t* data, size_t n) override {
     tx.append(reinterpret_cast<const char*>(data), n);
@@ -278,13 +288,16 @@ class FirmwareSim {
       imu_.status = app::kImuFresh;
     }
     const std::string data = rx;
-    for (char c : data) host_.rx.push_back(static_cast<uint8_t>(c));
+    for (char c : data) host_.host_side.push_back(static_cast<uint8_t>(c));
+    host_.refill();
     clock_.set(t_us, work_us);
     host_.tx.clear();
     app_.tick(missed);
     return py::make_tuple(py::bytes(host_.tx), sim_odrive_.torque,
                           sim_odrive_.torque_cmd_this_tick);
   }
+
+  size_t rx_waiting() const { return host_.host_side.size(); }
 
   std::vector<double> params() const {
     std::vector<double> v(kParamCount);
@@ -302,6 +315,7 @@ class FirmwareSim {
     d["imu_errors"] = c.imu_errors;
     d["rx_frames"] = c.rx_frames;
     d["rx_errors"] = c.rx_errors;
+    d["rx_dropped"] = c.rx_dropped;
     d["tx_dropped"] = c.tx_dropped;
     d["telemetry_sent"] = c.telemetry_sent;
     d["commands_applied"] = c.commands_applied;
@@ -410,6 +424,8 @@ void bind_firmware(py::module_& m) {
            py::arg("rx") = py::bytes(), py::arg("imu_error") = false,
            py::arg("motor_error") = 0, py::arg("work_us") = 0, py::arg("missed") = 0,
            "One 1 kHz tick -> (bytes to the host, ODrive torque (N*m), torque line executed)")
+      .def("rx_waiting", [](const FirmwareSim& f) { return f.rx_waiting(); },
+           "host bytes not yet on the device (held back by USB flow control)")
       .def("params", &FirmwareSim::params)
       .def("counters", &FirmwareSim::counters)
       .def("output", &FirmwareSim::output)

@@ -14,7 +14,7 @@ from typing import ClassVar
 
 from legswing.sim.reference.autogen.codes import ParamStatus, CommandStatus, Mode, ErrorBit, Variant  # the core's codes: one source
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 TICKS_PER_FRAME = 5
 TICK_US = 1000
 MAX_FRAME = 1024  # unencoded bytes, header..crc
@@ -141,7 +141,7 @@ class AppFlag(IntFlag):
 _S_TickRecord_0 = struct.Struct('<IddBI')
 _S_AppliedCommand_0 = struct.Struct('<BBHdB')
 _S_Decision_0 = struct.Struct('<BbddBBddd3d3d3d')
-_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBdIIIIIIIII')
+_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBdIIIIIIIIII')
 _S_Identity_0 = struct.Struct('<I')
 _S_Identity_3 = struct.Struct('<BHBI')
 _S_ParamValue_0 = struct.Struct('<IHdB')
@@ -256,7 +256,7 @@ class Telemetry:
     TYPE: ClassVar[int] = 0x01
     STREAM: ClassVar[int] = 0
     ticks: list[TickRecord] = field(default_factory=lambda: [TickRecord() for _ in range(5)])  # the frame's ticks, oldest first
-    cmds: list[AppliedCommand] = field(default_factory=list)  # core commands applied within the frame (at most one per tick)
+    cmds: list[AppliedCommand] = field(default_factory=list)  # core commands applied within the frame (at most one per tick: an e-stop, else one queued command)
     decisions: list[Decision] = field(default_factory=list)  # every tick with event != 0, acted or adapted
     theta_f: float = 0.0  # state after the last tick: filtered theta (rad)
     omega_f: float = 0.0  # filtered omega (rad/s)
@@ -278,6 +278,7 @@ class Telemetry:
     rx_frames: int = 0  # command frames accepted since boot
     rx_errors: int = 0  # command bytes/frames rejected (COBS, CRC, size, version) since boot
     tx_dropped: int = 0  # frames not sent because the link was full, since boot
+    rx_dropped: int = 0  # intact command frames not executed since boot: the command queue was full, or an e-stop discarded them
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
@@ -302,7 +303,7 @@ class Telemetry:
             raise ValueError('Telemetry.b: need 3 values')
         if len(self.c) != 3:
             raise ValueError('Telemetry.c: need 3 values')
-        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_torque, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped)
+        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_torque, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped, self.rx_dropped)
 
     @classmethod
     def _decode(cls, buf: bytes, pos: int) -> tuple[Telemetry, int]:
@@ -327,7 +328,7 @@ class Telemetry:
             decisions_item, pos = Decision._decode(buf, pos)
             decisions.append(decisions_item)
         v3 = _S_Telemetry_3.unpack_from(buf, pos)
-        pos += 154
+        pos += 158
         theta_f = v3[0]
         omega_f = v3[1]
         a = list(v3[2:5])
@@ -348,7 +349,8 @@ class Telemetry:
         rx_frames = v3[23]
         rx_errors = v3[24]
         tx_dropped = v3[25]
-        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_torque, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped), pos
+        rx_dropped = v3[26]
+        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_torque, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped, rx_dropped), pos
 
 
 @dataclass(slots=True)

@@ -40,6 +40,9 @@ App::App(Imu& imu, Motor& motor, Link& host, Clock& clock, const AppConfig& conf
       seq_{},
       counters_(),
       reader_(),
+      queue_{},
+      queue_head_(0),
+      queue_count_(0),
       raw_{},
       enc_{} {}
 
@@ -55,11 +58,14 @@ void App::begin() {
   for (uint32_t& s : seq_) s = 0;
   counters_ = AppCounters();
   reader_ = proto::FrameReader();
+  queue_head_ = 0;
+  queue_count_ = 0;
 }
 
 void App::log_command(uint8_t op, uint16_t id, double value, uint8_t status) {
   if (status == 0) ++counters_.commands_applied;
-  // At most one command per tick, so the list (one slot per tick) never fills.
+  // At most one core command per tick (an e-stop, or else one queued
+  // command), so the list (one slot per tick) never fills.
   if (tel_.cmds_count >= proto::kTicksPerFrame) return;
   proto::AppliedCommand& c = tel_.cmds[tel_.cmds_count++];
   c.tick = k_;
@@ -80,11 +86,11 @@ uint8_t App::start_trial() {
   return core_start(&state_, params_);
 }
 
-void App::handle_frame(uint32_t now_us) {
+void App::handle_frame(const QueuedCommand& c, uint32_t now_us) {
   using namespace proto;
-  const FrameHeader& h = reader_.header();
-  const uint8_t* p = reader_.payload();
-  const size_t n = reader_.payload_len();
+  const FrameHeader& h = c.header;
+  const uint8_t* p = c.payload;
+  const size_t n = c.payload_len;
   Nack nack = {h.seq, h.type, kNackReasonBadLength};
   switch (h.type) {
     case kMsgIdentify: {
@@ -180,16 +186,51 @@ void App::handle_frame(uint32_t now_us) {
   send(nack, now_us);
 }
 
+// An e-stop acts the moment its frame is complete. Every command that
+// arrived before it is discarded: a queued clear_faults or start must not
+// undo it. Several e-stops in one tick latch once and each gets its Ack.
+void App::take_estop(uint32_t seq, uint32_t now_us, bool* estopped) {
+  counters_.rx_dropped += static_cast<uint32_t>(queue_count_);
+  queue_head_ = 0;
+  queue_count_ = 0;
+  if (!*estopped) {
+    core_estop(&state_);
+    log_command(proto::kOpEstop, 0, 0.0, kCmdOk);
+    *estopped = true;
+  }
+  send(proto::Ack{seq, proto::kMsgEstop, kCmdOk}, now_us);
+}
+
+void App::take_frame(uint32_t now_us, bool* estopped) {
+  const proto::FrameHeader& h = reader_.header();
+  const size_t n = reader_.payload_len();
+  if (h.type == proto::kMsgEstop && n == 0) {
+    take_estop(h.seq, now_us, estopped);
+    return;
+  }
+  if (queue_count_ == kCommandQueue) {
+    ++counters_.rx_dropped;
+    return;
+  }
+  QueuedCommand& c = queue_[(queue_head_ + queue_count_) % kCommandQueue];
+  c.header = h;
+  c.payload_len = static_cast<uint8_t>(n);  // n <= kMaxCommandFrame - header - crc
+  const uint8_t* p = reader_.payload();
+  for (size_t i = 0; i < n; ++i) c.payload[i] = p[i];
+  ++queue_count_;
+}
+
 void App::poll_link(uint32_t now_us) {
+  bool estopped = false;
   for (int i = 0; i < kRxBytesPerTick; ++i) {
     const int b = host_.read();
-    if (b < 0) return;
+    if (b < 0) break;
     const proto::FrameStatus st = reader_.push(static_cast<uint8_t>(b));
     if (st == proto::kFrameNone) continue;
     if (st == proto::kFrameOk) {
       ++counters_.rx_frames;
-      handle_frame(now_us);
-      return;  // one command per tick: the rest waits in the link's buffer
+      take_frame(now_us, &estopped);
+      continue;
     }
     ++counters_.rx_errors;
     if (st == proto::kFrameBadVersion) {
@@ -197,9 +238,14 @@ void App::poll_link(uint32_t now_us) {
       const proto::Nack nack = {reader_.header().seq, reader_.header().type,
                                 proto::kNackReasonBadVersion};
       send(nack, now_us);
-      return;
     }
   }
+  // One queued command per tick, and none in a tick that took an e-stop.
+  if (estopped || queue_count_ == 0) return;
+  const QueuedCommand& c = queue_[queue_head_];
+  queue_head_ = (queue_head_ + 1) % kCommandQueue;
+  --queue_count_;
+  handle_frame(c, now_us);
 }
 
 void App::send_telemetry(uint32_t now_us) {
@@ -228,6 +274,7 @@ void App::send_telemetry(uint32_t now_us) {
   t.rx_frames = counters_.rx_frames;
   t.rx_errors = counters_.rx_errors;
   t.tx_dropped = counters_.tx_dropped;
+  t.rx_dropped = counters_.rx_dropped;
   send(t, now_us);
   ++counters_.telemetry_sent;
   counters_.loop_max_us = 0;
@@ -240,7 +287,7 @@ void App::tick(uint32_t missed) {
   const uint32_t t0 = clock_.now_us();
   counters_.overruns += missed;
 
-  // 1. At most one command, applied before this tick's step.
+  // 1. An e-stop at once, else at most one queued command, before this tick's step.
   poll_link(t0);
 
   // 2. IMU: a repeat tick passes the last sample again with fresh = false.

@@ -3,8 +3,11 @@
 // drivers; the twin (bindings/firmware.cpp) wires one to simulated ones.
 //
 // One tick (1 kHz, called from the main loop when the timer flag is set):
-//   1. link: read at most one command frame, execute it, reply
-//      (core commands are applied before this tick's core_step and logged)
+//   1. link: read every byte the link holds (up to kRxBytesPerTick, at least
+//      the link's own buffering), frame them; an Estop acts at once and
+//      discards the commands that arrived before it; other frames wait in a
+//      bounded queue, and at most one of them executes per tick (core
+//      commands are applied before this tick's core_step and logged)
 //   2. IMU: fresh sample, repeat or bus error -> core Input
 //   3. core_step (motor fault -> hw_faults)
 //   4. joint torque -> motor torque (gear ratio, sign, one-way limit) -> ODrive
@@ -41,6 +44,8 @@ struct AppCounters {
   uint32_t telemetry_sent;     ///< telemetry frames written
   uint32_t commands_applied;   ///< core commands that executed (status 0): start, stop,
                                ///< estop, clear_faults, accepted set_param
+  uint32_t rx_dropped;         ///< intact command frames not executed: the queue was
+                               ///< full, or an e-stop superseded them
 };
 
 class App {
@@ -62,10 +67,23 @@ class App {
   bool config_ok() const { return config_ok_; }
 
  private:
-  static constexpr int kRxBytesPerTick = 2 * static_cast<int>(proto::kMaxEncodedCommand);
+  // Bytes framed per tick: at least everything the link can hold (the
+  // Teensy 4's USB serial buffers 8 x 512 B; the twin's link the same), so
+  // an e-stop that has arrived is seen in the tick after its last byte.
+  static constexpr int kRxBytesPerTick = 4096;
+  // Commands waiting to execute, one per tick; more are dropped and counted.
+  static constexpr int kCommandQueue = 32;
+
+  struct QueuedCommand {
+    proto::FrameHeader header;
+    uint8_t payload[proto::kMaxCommandFrame];
+    uint8_t payload_len;
+  };
 
   void poll_link(uint32_t now_us);
-  void handle_frame(uint32_t now_us);
+  void take_frame(uint32_t now_us, bool* estopped);
+  void take_estop(uint32_t seq, uint32_t now_us, bool* estopped);
+  void handle_frame(const QueuedCommand& c, uint32_t now_us);
   void log_command(uint8_t op, uint16_t id, double value, uint8_t status);
   uint8_t start_trial();
   void send_telemetry(uint32_t now_us);
@@ -98,6 +116,9 @@ class App {
   AppCounters counters_;
 
   proto::FrameReader reader_;
+  QueuedCommand queue_[kCommandQueue];
+  int queue_head_;
+  int queue_count_;
   uint8_t raw_[proto::kMaxFrame];
   uint8_t enc_[proto::kMaxEncodedFrame];
 };

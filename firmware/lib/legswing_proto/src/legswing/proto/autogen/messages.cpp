@@ -106,6 +106,7 @@ bool encode(Writer* w, const Telemetry& v) {
   put_u32(w, v.rx_frames);
   put_u32(w, v.rx_errors);
   put_u32(w, v.tx_dropped);
+  put_u32(w, v.rx_dropped);
   return w->ok;
 }
 
@@ -143,6 +144,7 @@ bool decode(Reader* r, Telemetry* v) {
   get_u32(r, &v->rx_frames);
   get_u32(r, &v->rx_errors);
   get_u32(r, &v->tx_dropped);
+  get_u32(r, &v->rx_dropped);
   return r->ok;
 }
 

@@ -15,7 +15,7 @@
 namespace legswing {
 namespace proto {
 
-constexpr uint8_t kProtocolVersion = 1;
+constexpr uint8_t kProtocolVersion = 2;
 constexpr uint8_t kTicksPerFrame = 5;
 constexpr uint32_t kTickUs = 1000;
 constexpr size_t kMaxFrame = 1024;  ///< unencoded, header..crc (bytes)
@@ -157,10 +157,10 @@ struct Decision {
 struct Telemetry {
   static constexpr uint8_t kType = kMsgTelemetry;
   static constexpr uint8_t kStream = kStreamTelemetry;
-  static constexpr size_t kMaxPayload = 926;
+  static constexpr size_t kMaxPayload = 930;
   TickRecord ticks[5];  ///< the frame's ticks, oldest first
   uint8_t cmds_count;  ///< used elements of cmds
-  AppliedCommand cmds[5];  ///< core commands applied within the frame (at most one per tick)
+  AppliedCommand cmds[5];  ///< core commands applied within the frame (at most one per tick: an e-stop, else one queued command)
   uint8_t decisions_count;  ///< used elements of decisions
   Decision decisions[5];  ///< every tick with event != 0, acted or adapted
   double theta_f;  ///< state after the last tick: filtered theta (rad)
@@ -183,6 +183,7 @@ struct Telemetry {
   uint32_t rx_frames;  ///< command frames accepted since boot
   uint32_t rx_errors;  ///< command bytes/frames rejected (COBS, CRC, size, version) since boot
   uint32_t tx_dropped;  ///< frames not sent because the link was full, since boot
+  uint32_t rx_dropped;  ///< intact command frames not executed since boot: the command queue was full, or an e-stop discarded them
 };
 static_assert(kHeaderSize + Telemetry::kMaxPayload + kCrcSize <= kMaxFrame, "Telemetry too big");
 
