@@ -8,9 +8,9 @@ telemetry's rx_dropped, as are commands beyond the bounded queue.
 
 from __future__ import annotations
 
-from tests.test_firmware import make_rig
+from legswing.host.wire import codec as p
 
-from host import protocol as p
+from tests.test_firmware import make_rig
 
 RX_CAP = 4096  # bytes the device's USB link holds (SimHostLink::kRxCap)
 
