@@ -26,7 +26,7 @@ Params params_raw(const std::vector<double>& values) {
   uint16_t index = 0;
 #define LEGSWING_BIND_SET_D(name) p.name = values[index];
 #define LEGSWING_BIND_SET_U8(name) p.name = static_cast<uint8_t>(values[index]);
-#define LEGSWING_BIND_SET(name, kind, dflt, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
+#define LEGSWING_BIND_SET(name, kind, dflt, lo, hi, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
   LEGSWING_PARAMS(LEGSWING_BIND_SET)
 #undef LEGSWING_BIND_SET
 #undef LEGSWING_BIND_SET_U8
@@ -176,12 +176,14 @@ class Replayer {
 };
 
 // Event-level law over a sequence of (direction, z): for comparing the
-// adaptive update alone. Returns one tuple per event.
+// adaptive update alone. Returns one tuple per event. checked = false takes
+// the values as they are, unvalidated: the law's own numeric guards then
+// are the only ones (tests/test_core_numeric.py).
 std::vector<py::tuple> event_sequence(const std::vector<double>& values,
                                       const std::vector<int>& directions,
-                                      const std::vector<double>& zs) {
+                                      const std::vector<double>& zs, bool checked) {
   if (directions.size() != zs.size()) throw std::invalid_argument("length mismatch");
-  const Params p = params_checked(values);
+  const Params p = checked ? params_checked(values) : params_raw(values);
   AdaptState s;
   adapt_reset(&s, p);
   std::vector<py::tuple> rows;
@@ -190,7 +192,7 @@ std::vector<py::tuple> event_sequence(const std::vector<double>& values,
     const EventResult r = on_event(p, &s, static_cast<int8_t>(directions[i]), zs[i]);
     rows.push_back(py::make_tuple(r.acted, r.adapted, r.pred_error, r.dz, r.u_cmd, r.u_applied,
                                   s.a[0], s.b[0], s.c[0], s.a[1], s.b[1], s.c[1], s.a[2], s.b[2],
-                                  s.c[2]));
+                                  s.c[2], r.numeric_fault));
   }
   return rows;
 }
@@ -204,10 +206,11 @@ void bind_core(py::module_& m) {
     for (uint16_t i = 0; i < kParamCount; ++i) {
       const ParamInfo& info = kParamTable[i];
       rows.push_back(py::make_tuple(info.name, info.kind == kKindU8 ? "U8" : "D",
-                                    info.default_value, info.unit, info.doc));
+                                    info.default_value, info.unit, info.doc, info.min_value,
+                                    info.max_value));
     }
     return rows;
-  }, "(name, kind, default, unit, doc) per parameter, in wire-id order");
+  }, "(name, kind, default, unit, doc, min, max) per parameter, in wire-id order");
   m.def("default_params", [] { return params_values(default_params()); });
   m.def("validate", [](const std::vector<double>& v) { return static_cast<int>(validate(params_raw(v))); });
   m.def("set_param", [](const std::vector<double>& v, uint16_t id, double value) {
@@ -217,7 +220,8 @@ void bind_core(py::module_& m) {
   });
   m.def("replay", &replay, py::arg("params"), py::arg("t_us"), py::arg("theta"), py::arg("omega"),
         py::arg("fresh"));
-  m.def("event_sequence", &event_sequence);
+  m.def("event_sequence", &event_sequence, py::arg("params"), py::arg("directions"),
+        py::arg("zs"), py::arg("checked") = true);
   py::class_<Replayer>(m, "Replayer")
       .def(py::init<const std::vector<double>&>())
       .def("run", &Replayer::run, py::arg("t_us"), py::arg("theta"), py::arg("omega"),

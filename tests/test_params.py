@@ -24,12 +24,14 @@ from legswing.sim.reference.params import (
 from tests.conftest import bits
 
 
-def test_tables_agree_in_names_kinds_units_and_default_bits() -> None:
+def test_tables_agree_in_names_kinds_units_default_and_bound_bits() -> None:
     native = _native.param_table()
     assert len(native) == len(PARAM_TABLE) == _native.PARAM_COUNT
-    for (name, kind, default, unit, doc), info in zip(native, PARAM_TABLE):
+    for (name, kind, default, unit, doc, lo, hi), info in zip(native, PARAM_TABLE):
         assert (name, kind, unit, doc) == (info.name, info.kind, info.unit, info.doc)
         assert bits(default) == bits(info.default), name
+        assert (bits(lo), bits(hi)) == (bits(info.min), bits(info.max)), name
+        assert lo <= default <= hi, name
     assert [float(v) for v in _native.default_params()] == param_values(Params())
 
 
@@ -103,3 +105,13 @@ def test_native_core_refuses_an_invalid_set_at_construction() -> None:
     assert _native.validate(values) == ParamStatus.EPS
     with pytest.raises(ValueError, match="ParamStatus 5"):
         _native.Core(values)
+
+
+def test_parameter_doc_table_is_current() -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tool = Path(__file__).resolve().parents[1] / "tools" / "gen_param_doc.py"
+    r = subprocess.run([sys.executable, str(tool), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -57,7 +57,7 @@ uint32_t build_params(const double* values, Params* out) {
   bool integral = true;
 #define HARNESS_SET_D(name) p.name = values[index];
 #define HARNESS_SET_U8(name) integral = assign_u8(&p.name, values[index]) && integral;
-#define HARNESS_SET(name, kind, dflt, unit, doc) HARNESS_SET_##kind(name) ++index;
+#define HARNESS_SET(name, kind, dflt, lo, hi, unit, doc) HARNESS_SET_##kind(name) ++index;
   LEGSWING_PARAMS(HARNESS_SET)
 #undef HARNESS_SET
 #undef HARNESS_SET_U8

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from legswing.sim.reference.numeric import clamp
-from legswing.sim.reference.params import Formulation, Params, Variant
+from legswing.sim.reference.numeric import abs_value, clamp, is_finite
+from legswing.sim.reference.params import B_MIN_MAGNITUDE, Formulation, Params, Variant
+
+# eps's table minimum: the least the normaliser n^2 may be (adaptive.cpp).
+NORMALISER_MIN = 1e-6
 
 
 @dataclass
@@ -37,6 +40,7 @@ class EventResult:
     dz: float = 0.0
     u_cmd: float = 0.0
     u_applied: float = 0.0
+    numeric_fault: bool = False  # nothing updated, no pulse: the core latches NUMERIC
 
 
 def _shared_halves(p: Params) -> bool:
@@ -121,12 +125,22 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
         n2 = p.eps + dz_k * dz_k + du_k * du_k
         if affine:
             n2 = n2 + p.c_scale * p.c_scale
+        if not (n2 >= NORMALISER_MIN):
+            r.numeric_fault = True
+            return r
         g = e / n2
         # eqs. 8-11: gradient step, then projection onto the bounds.
-        s.a[k] = clamp(a + p.lambda_a * g * dz_k, a_lo, a_hi)
-        s.b[k] = sign * clamp(b + p.lambda_b * g * du_k, b_lo, b_hi)
+        a_new = clamp(a + p.lambda_a * g * dz_k, a_lo, a_hi)
+        b_new = sign * clamp(b + p.lambda_b * g * du_k, b_lo, b_hi)
+        c_new = clamp(c + p.lambda_c * g * p.c_scale, c_lo, c_hi) if affine else 0.0
+        # clamp() passes NaN through: a NaN estimate must never be stored.
+        if not (is_finite(e) and is_finite(a_new) and is_finite(b_new) and is_finite(c_new)):
+            r.numeric_fault = True
+            return r
+        s.a[k] = a_new
+        s.b[k] = b_new
         if affine:
-            s.c[k] = clamp(c + p.lambda_c * g * p.c_scale, c_lo, c_hi)
+            s.c[k] = c_new
         _mirror_shared(p, s)
         r.adapted = closed + 1
         r.pred_error = e
@@ -136,10 +150,16 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
     sign = _b_sign_of(p, opened)
     a = s.a[k]
     b = sign * s.b[k]
+    if not (abs_value(b) >= B_MIN_MAGNITUDE):
+        r.numeric_fault = True
+        return r
     du = -(a / b) * dz
     if affine:
         du = -(a * dz + s.c[k] * p.c_scale) / b
     u0 = _u0_of(p, opened)
+    if not (is_finite(dz) and is_finite(du) and is_finite(u0 + du)):
+        r.numeric_fault = True
+        return r
     r.u_cmd = u0 + du
     r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit)
     r.acted = True

@@ -6,6 +6,7 @@ Tick order, as in core.cpp:
   3. stale check; any error bit -> FAULT, pulse cut, torque 0
   4. RUNNING: start event (once) or crossing -> adaptive law -> new pulse
   5. pulse output: U for t_s after the event tick, then 0
+  6. any non-finite output -> NUMERIC, FAULT, torque 0
 """
 
 from __future__ import annotations
@@ -102,6 +103,23 @@ def _cut_pulse(s: State) -> None:
     s.pulse.active = False
 
 
+def _fault_now(s: State, bit: int) -> None:
+    s.errors |= bit
+    if s.mode == Mode.RUNNING:
+        _cut_pulse(s)
+    s.mode = Mode.FAULT
+    s.start_pending = False
+
+
+def _output_finite(o: Output) -> bool:
+    ok = (is_finite(o.theta_f) and is_finite(o.omega_f) and is_finite(o.event_lag)
+          and is_finite(o.z) and is_finite(o.pred_error) and is_finite(o.u_cmd)
+          and is_finite(o.u_applied))
+    for i in range(3):
+        ok = ok and is_finite(o.a[i]) and is_finite(o.b[i]) and is_finite(o.c[i])
+    return ok
+
+
 def core_reset(s: State, p: Params) -> None:
     s.mode = Mode.IDLE
     s.errors = 0
@@ -193,6 +211,8 @@ def core_step(
             if abs_value(s.theta_f.value) <= p.theta_arm:
                 out.z = performance(p, 1, s.omega_f.value)
                 r = on_event(p, s.adapt, 1, out.z)
+        if r.numeric_fault:
+            _fault_now(s, ErrorBit.NUMERIC)
         if r.acted:
             s.pulse = Pulse(True, t_us, r.u_cmd, r.u_applied)
             out.acted = 1
@@ -211,6 +231,11 @@ def core_step(
     out.a = (s.adapt.a[0], s.adapt.a[1], s.adapt.a[2])
     out.b = (s.adapt.b[0], s.adapt.b[1], s.adapt.b[2])
     out.c = (s.adapt.c[0], s.adapt.c[1], s.adapt.c[2])
+    # 6. The core's own last check: anything non-finite faults, torque 0.
+    if not _output_finite(out):
+        _fault_now(s, ErrorBit.NUMERIC)
+        out.u_cmd = 0.0
+        out.u_applied = 0.0
     out.mode = s.mode
     out.errors = s.errors
     return out

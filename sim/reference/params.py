@@ -29,62 +29,66 @@ class Formulation(IntEnum):
     AFFINE = 1
 
 
-def _p(default: float | int, unit: str, doc: str) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc})
+# The b interval of every model keeps this far from 0 (params.hpp kBMinMagnitude).
+B_MIN_MAGNITUDE = 1e-3
+
+
+def _p(default: float | int, lo: float | int, hi: float | int, unit: str, doc: str) -> Any:
+    return field(default=default, metadata={"unit": unit, "doc": doc, "min": lo, "max": hi})
 
 
 @dataclass
 class Params:
-    variant: int = _p(0, "-", "0=1Mo-1Me-1Ad, 1=2Mo-2Me-1Ad, 2=2Mo-2Me-2Ad")
-    adaptive: int = _p(1, "-", "1 = adapt a,b (eqs. 8-11), 0 = fixed (non-adaptive)")
-    perf: int = _p(0, "-", "performance variable z: 0 = energy E, 1 = angular speed")
-    formulation: int = _p(1, "-", "0 = delta form of eq. 7 (paper), 1 = affine (adds c)")
-    z0: float = _p(4.9298, "J or rad/s", "target z0: 0.5*m_hat*l_hat^2*3.14^2 for energy")
-    m_hat: float = _p(1.0, "kg", "model mass used in E = 0.5*m_hat*l_hat^2*w^2")
-    l_hat: float = _p(1.0, "m", "model length used in E")
-    t_s: float = _p(0.1, "s", "pulse duration after the event")
-    u0: float = _p(0.0, "N*m", "nominal torque U0 (first half swing; second half uses -U0)")
-    u_min: float = _p(-100.0, "N*m", "lower saturation of the pulse torque")
-    u_max: float = _p(100.0, "N*m", "upper saturation of the pulse torque")
-    torque_limit: float = _p(100.0, "N*m", "absolute safety limit; |u_min|,|u_max| <= this")
-    eps: float = _p(0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")
-    lambda_a: float = _p(0.25, "-", "learning rate of a, in (0,2)")
-    lambda_b: float = _p(0.75, "-", "learning rate of b, in (0,2)")
-    lambda_c: float = _p(1.0, "-", "learning rate of c (affine only), in (0,2)")
-    c_scale: float = _p(2.0, "-", "affine: constant regressor entry s; the offset is c*s (> 0)")
-    a1: float = _p(1.0, "-", "1Mo: initial a")
-    b1: float = _p(0.1546, "z/(N*m)", "1Mo: initial b")
-    c1: float = _p(0.0, "z", "1Mo: initial c (affine)")
-    a1_lo: float = _p(0.8124, "-", "1Mo: lower bound of a")
-    a1_hi: float = _p(1.0, "-", "1Mo: upper bound of a")
-    b1_lo: float = _p(0.1262, "z/(N*m)", "1Mo: lower bound of b")
-    b1_hi: float = _p(0.1546, "z/(N*m)", "1Mo: upper bound of b")
-    c1_lo: float = _p(-2.0, "z", "1Mo: lower bound of c")
-    c1_hi: float = _p(2.0, "z", "1Mo: upper bound of c")
-    a2: float = _p(1.0, "-", "2Mo first half (i -> i+0.5): initial a")
-    b2: float = _p(0.1546, "z/(N*m)", "2Mo first half: initial b")
-    c2: float = _p(0.0, "z", "2Mo first half: initial c")
-    a2_lo: float = _p(0.9016, "-", "2Mo first half: lower bound of a")
-    a2_hi: float = _p(1.0, "-", "2Mo first half: upper bound of a")
-    b2_lo: float = _p(0.1397, "z/(N*m)", "2Mo first half: lower bound of b")
-    b2_hi: float = _p(0.1546, "z/(N*m)", "2Mo first half: upper bound of b")
-    c2_lo: float = _p(-2.0, "z", "2Mo first half: lower bound of c")
-    c2_hi: float = _p(2.0, "z", "2Mo first half: upper bound of c")
-    a3: float = _p(1.0, "-", "2Mo second half (i+0.5 -> i+1): initial a (2Ad: unused)")
-    b3: float = _p(-0.1546, "z/(N*m)", "2Mo second half: initial b, negative (2Ad: -b2)")
-    c3: float = _p(0.0, "z", "2Mo second half: initial c (2Ad: c2)")
-    a3_lo: float = _p(0.9016, "-", "2Mo second half: lower bound of a")
-    a3_hi: float = _p(1.0, "-", "2Mo second half: upper bound of a")
-    b3_lo: float = _p(-0.1546, "z/(N*m)", "2Mo second half: lower bound of b")
-    b3_hi: float = _p(-0.1397, "z/(N*m)", "2Mo second half: upper bound of b")
-    c3_lo: float = _p(-2.0, "z", "2Mo second half: lower bound of c")
-    c3_hi: float = _p(2.0, "z", "2Mo second half: upper bound of c")
-    alpha_theta: float = _p(1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")
-    alpha_omega: float = _p(1.0, "-", "exponential filter gain for omega, in (0,1]")
-    theta_arm: float = _p(0.05, "rad", "event hysteresis: |theta| must exceed this between events")
-    theta_max: float = _p(2.0, "rad", "|theta| above this is a latched sensor fault (well below pi)")
-    omega_max: float = _p(40.0, "rad/s", "|omega| above this is a sensor fault")
-    stale_timeout: float = _p(0.05, "s", "no fresh IMU sample for this long is a fault")
+    variant: int = _p(0, 0, 2, "-", "0=1Mo-1Me-1Ad, 1=2Mo-2Me-1Ad, 2=2Mo-2Me-2Ad")
+    adaptive: int = _p(1, 0, 1, "-", "1 = adapt a,b (eqs. 8-11), 0 = fixed (non-adaptive)")
+    perf: int = _p(0, 0, 1, "-", "performance variable z: 0 = energy E, 1 = angular speed")
+    formulation: int = _p(1, 0, 1, "-", "0 = delta form of eq. 7 (paper), 1 = affine (adds c)")
+    z0: float = _p(4.9298, 0.0, 1000.0, "J or rad/s", "target z0: 0.5*m_hat*l_hat^2*3.14^2 for energy")
+    m_hat: float = _p(1.0, 0.001, 100.0, "kg", "model mass used in E = 0.5*m_hat*l_hat^2*w^2")
+    l_hat: float = _p(1.0, 0.001, 10.0, "m", "model length used in E")
+    t_s: float = _p(0.1, 0.001, 1.0, "s", "pulse duration after the event")
+    u0: float = _p(0.0, -200.0, 200.0, "N*m", "nominal torque U0 (first half swing; second half uses -U0)")
+    u_min: float = _p(-100.0, -200.0, 200.0, "N*m", "lower saturation of the pulse torque")
+    u_max: float = _p(100.0, -200.0, 200.0, "N*m", "upper saturation of the pulse torque")
+    torque_limit: float = _p(100.0, 0.001, 200.0, "N*m", "absolute safety limit; |u_min|,|u_max| <= this")
+    eps: float = _p(0.1, 1e-6, 1e6, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")
+    lambda_a: float = _p(0.25, 0.0, 2.0, "-", "learning rate of a, in (0,2)")
+    lambda_b: float = _p(0.75, 0.0, 2.0, "-", "learning rate of b, in (0,2)")
+    lambda_c: float = _p(1.0, 0.0, 2.0, "-", "learning rate of c (affine only), in (0,2)")
+    c_scale: float = _p(2.0, 0.001, 1000.0, "-", "affine: constant regressor entry s; the offset is c*s (> 0)")
+    a1: float = _p(1.0, 0.0, 2.0, "-", "1Mo: initial a")
+    b1: float = _p(0.1546, -10.0, 10.0, "z/(N*m)", "1Mo: initial b")
+    c1: float = _p(0.0, -100.0, 100.0, "z", "1Mo: initial c (affine)")
+    a1_lo: float = _p(0.8124, 0.0, 2.0, "-", "1Mo: lower bound of a")
+    a1_hi: float = _p(1.0, 0.0, 2.0, "-", "1Mo: upper bound of a")
+    b1_lo: float = _p(0.1262, -10.0, 10.0, "z/(N*m)", "1Mo: lower bound of b")
+    b1_hi: float = _p(0.1546, -10.0, 10.0, "z/(N*m)", "1Mo: upper bound of b")
+    c1_lo: float = _p(-2.0, -100.0, 100.0, "z", "1Mo: lower bound of c")
+    c1_hi: float = _p(2.0, -100.0, 100.0, "z", "1Mo: upper bound of c")
+    a2: float = _p(1.0, 0.0, 2.0, "-", "2Mo first half (i -> i+0.5): initial a")
+    b2: float = _p(0.1546, -10.0, 10.0, "z/(N*m)", "2Mo first half: initial b")
+    c2: float = _p(0.0, -100.0, 100.0, "z", "2Mo first half: initial c")
+    a2_lo: float = _p(0.9016, 0.0, 2.0, "-", "2Mo first half: lower bound of a")
+    a2_hi: float = _p(1.0, 0.0, 2.0, "-", "2Mo first half: upper bound of a")
+    b2_lo: float = _p(0.1397, -10.0, 10.0, "z/(N*m)", "2Mo first half: lower bound of b")
+    b2_hi: float = _p(0.1546, -10.0, 10.0, "z/(N*m)", "2Mo first half: upper bound of b")
+    c2_lo: float = _p(-2.0, -100.0, 100.0, "z", "2Mo first half: lower bound of c")
+    c2_hi: float = _p(2.0, -100.0, 100.0, "z", "2Mo first half: upper bound of c")
+    a3: float = _p(1.0, 0.0, 2.0, "-", "2Mo second half (i+0.5 -> i+1): initial a (2Ad: unused)")
+    b3: float = _p(-0.1546, -10.0, 10.0, "z/(N*m)", "2Mo second half: initial b, negative (2Ad: -b2)")
+    c3: float = _p(0.0, -100.0, 100.0, "z", "2Mo second half: initial c (2Ad: c2)")
+    a3_lo: float = _p(0.9016, 0.0, 2.0, "-", "2Mo second half: lower bound of a")
+    a3_hi: float = _p(1.0, 0.0, 2.0, "-", "2Mo second half: upper bound of a")
+    b3_lo: float = _p(-0.1546, -10.0, 10.0, "z/(N*m)", "2Mo second half: lower bound of b")
+    b3_hi: float = _p(-0.1397, -10.0, 10.0, "z/(N*m)", "2Mo second half: upper bound of b")
+    c3_lo: float = _p(-2.0, -100.0, 100.0, "z", "2Mo second half: lower bound of c")
+    c3_hi: float = _p(2.0, -100.0, 100.0, "z", "2Mo second half: upper bound of c")
+    alpha_theta: float = _p(1.0, 0.0, 1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")
+    alpha_omega: float = _p(1.0, 0.0, 1.0, "-", "exponential filter gain for omega, in (0,1]")
+    theta_arm: float = _p(0.05, 0.001, 1.0, "rad", "event hysteresis: |theta| must exceed this between events")
+    theta_max: float = _p(2.0, 0.1, 3.0, "rad", "|theta| above this is a latched sensor fault (well below pi)")
+    omega_max: float = _p(40.0, 0.1, 100.0, "rad/s", "|omega| above this is a sensor fault")
+    stale_timeout: float = _p(0.05, 0.001, 0.5, "s", "no fresh IMU sample for this long is a fault")
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,8 @@ class ParamInfo:
     default: float
     unit: str
     doc: str
+    min: float
+    max: float
 
 
 PARAM_TABLE: tuple[ParamInfo, ...] = tuple(
@@ -103,6 +109,8 @@ PARAM_TABLE: tuple[ParamInfo, ...] = tuple(
         float(f.default),  # type: ignore[arg-type]  # every field has a default
         f.metadata["unit"],
         f.metadata["doc"],
+        float(f.metadata["min"]),
+        float(f.metadata["max"]),
     )
     for f in dataclasses.fields(Params)
 )
@@ -153,7 +161,7 @@ def validate(p: Params) -> ParamStatus:
             return ParamStatus.UNORDERED
     for i in range(3):
         b_lo, b_hi = _model_view(p, i)[5:7]
-        if not (b_lo > 0.0 or b_hi < 0.0):
+        if not (b_lo >= B_MIN_MAGNITUDE or b_hi <= -B_MIN_MAGNITUDE):
             return ParamStatus.B_INCLUDES_ZERO
     for i in range(3):
         a, b, c, a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = _model_view(p, i)
@@ -179,6 +187,8 @@ def validate(p: Params) -> ParamStatus:
         return ParamStatus.SAFETY
     if not (p.m_hat > 0.0) or not (p.l_hat > 0.0):
         return ParamStatus.MODEL
+    if not all(info.min <= getattr(p, info.name) <= info.max for info in PARAM_TABLE):
+        return ParamStatus.RANGE
     return ParamStatus.OK
 
 

@@ -29,6 +29,7 @@ class ParamStatus(IntEnum):
     MODEL = 13
     UNKNOWN_ID = 14
     NOT_INTEGER = 15
+    RANGE = 16
 
 
 class CommandStatus(IntEnum):
@@ -59,6 +60,7 @@ class ErrorBit(IntFlag):
     IMU_BUS = 32
     MOTOR = 64
     LINK = 128
+    NUMERIC = 256
 
 
 class Variant(IntEnum):

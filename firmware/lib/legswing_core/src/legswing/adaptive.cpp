@@ -10,6 +10,11 @@ struct Bounds {
   double a_lo, a_hi, b_lo, b_hi, c_lo, c_hi;
 };
 
+// The normaliser n^2 = eps + X'X divides the adaptive step: eps's table
+// minimum. (Valid parameters keep n^2 >= eps and |b| >= kBMinMagnitude; the
+// law checks both anyway, so no parameter path can make it divide by ~0.)
+constexpr double kNormaliserMin = 1e-6;
+
 bool shared_halves(const Params& p) { return p.variant == kVariant2Mo2Me2Ad; }
 
 // Which stored parameter set model m reads and writes. 2Ad keeps one set
@@ -57,7 +62,7 @@ void adapt_reset(AdaptState* s, const Params& p) {
 }
 
 EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z) {
-  EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0};
+  EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, false};
   const bool affine = p.formulation == kFormulationAffine;
   const int opened = model_opened(p, direction);
   const double dz = z - p.z0;
@@ -82,11 +87,23 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
     // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
     double n2 = p.eps + dz_k * dz_k + du_k * du_k;
     if (affine) n2 = n2 + p.c_scale * p.c_scale;
+    if (!(n2 >= kNormaliserMin)) {
+      r.numeric_fault = true;
+      return r;
+    }
     const double g = e / n2;
     // eqs. 8-11: h = w + lambda e/n^2 X, then projection onto the bounds.
-    s->a[k] = clamp(a + p.lambda_a * g * dz_k, bd.a_lo, bd.a_hi);
-    s->b[k] = sign * clamp(b + p.lambda_b * g * du_k, bd.b_lo, bd.b_hi);
-    if (affine) s->c[k] = clamp(c + p.lambda_c * g * p.c_scale, bd.c_lo, bd.c_hi);
+    const double a_new = clamp(a + p.lambda_a * g * dz_k, bd.a_lo, bd.a_hi);
+    const double b_new = sign * clamp(b + p.lambda_b * g * du_k, bd.b_lo, bd.b_hi);
+    const double c_new = affine ? clamp(c + p.lambda_c * g * p.c_scale, bd.c_lo, bd.c_hi) : 0.0;
+    // clamp() passes NaN through: a NaN estimate must never be stored.
+    if (!is_finite(e) || !is_finite(a_new) || !is_finite(b_new) || !is_finite(c_new)) {
+      r.numeric_fault = true;
+      return r;
+    }
+    s->a[k] = a_new;
+    s->b[k] = b_new;
+    if (affine) s->c[k] = c_new;
     mirror_shared(p, s);
     r.adapted = static_cast<uint8_t>(closed + 1);
     r.pred_error = e;
@@ -98,9 +115,17 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
   const double sign = b_sign_of(p, opened);
   const double a = s->a[k];
   const double b = sign * s->b[k];
+  if (!(abs_value(b) >= kBMinMagnitude)) {
+    r.numeric_fault = true;
+    return r;
+  }
   double du = -(a / b) * dz;
   if (affine) du = -(a * dz + s->c[k] * p.c_scale) / b;
   const double u0 = u0_of(p, opened);
+  if (!is_finite(dz) || !is_finite(du) || !is_finite(u0 + du)) {
+    r.numeric_fault = true;
+    return r;
+  }
   r.u_cmd = u0 + du;
   r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit);
   r.acted = true;

@@ -40,6 +40,8 @@ struct EventResult {
   double dz;          ///< z - z0 at this event
   double u_cmd;       ///< torque asked for, U0 + dU (N*m), 0 if !acted
   double u_applied;   ///< after saturation to [u_min, u_max] and the limit
+  bool numeric_fault; ///< a result was non-finite or a divisor too near 0:
+                      ///< nothing was updated, no pulse (the core latches kErrNumeric)
 };
 
 // Initial estimates from the parameters; no pending interval.

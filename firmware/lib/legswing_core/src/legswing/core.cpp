@@ -43,6 +43,24 @@ void begin_pulse(State* s, uint32_t t_us, const EventResult& r) {
   s->pulse = {true, t_us, r.u_cmd, r.u_applied};
 }
 
+// Latch an error now (after step 3 already ran): the trial stops, torque 0.
+void fault_now(State* s, uint32_t bit) {
+  s->errors |= bit;
+  if (s->mode == kModeRunning) cut_pulse(s);
+  s->mode = kModeFault;
+  s->start_pending = false;
+}
+
+// Everything this tick computed, finite? (The app's torque guard stays; this
+// is the core's own, so a NaN never leaves the core with mode RUNNING.)
+bool output_finite(const Output& o) {
+  bool ok = is_finite(o.theta_f) && is_finite(o.omega_f) && is_finite(o.event_lag) &&
+            is_finite(o.z) && is_finite(o.pred_error) && is_finite(o.u_cmd) &&
+            is_finite(o.u_applied);
+  for (int i = 0; i < 3; ++i) ok = ok && is_finite(o.a[i]) && is_finite(o.b[i]) && is_finite(o.c[i]);
+  return ok;
+}
+
 }  // namespace
 
 void core_reset(State* s, const Params& p) {
@@ -115,7 +133,7 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   // start as a rising crossing with the current speed: the law then sees
   // dz = z - z0 and kicks the pendulum with its own deadbeat pulse.
   if (s->mode == kModeRunning) {
-    EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0};
+    EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, false};
     if (crossing.direction != 0) {
       s->start_pending = false;
       r = on_event(p, &s->adapt, crossing.direction, out->z);
@@ -126,6 +144,7 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
         r = on_event(p, &s->adapt, 1, out->z);
       }
     }
+    if (r.numeric_fault) fault_now(s, kErrNumeric);
     if (r.acted) {
       begin_pulse(s, in.t_us, r);
       out->acted = 1;
@@ -148,6 +167,12 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
     out->a[i] = s->adapt.a[i];
     out->b[i] = s->adapt.b[i];
     out->c[i] = s->adapt.c[i];
+  }
+  // 6. Last check of the core's own: anything non-finite faults, torque 0.
+  if (!output_finite(*out)) {
+    fault_now(s, kErrNumeric);
+    out->u_cmd = 0.0;
+    out->u_applied = 0.0;
   }
   out->mode = s->mode;
   out->errors = s->errors;

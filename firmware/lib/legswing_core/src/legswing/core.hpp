@@ -11,6 +11,7 @@
 //   3. stale check; any error bit -> FAULT, pulse cut, torque 0
 //   4. RUNNING: start event (once) or crossing -> adaptive law -> new pulse
 //   5. pulse output: U for t_s after the event tick, then 0
+//   6. any non-finite output -> kErrNumeric, FAULT, torque 0
 #pragma once
 
 #include <stdint.h>

@@ -15,6 +15,8 @@ enum ErrorBit : uint32_t {
   kErrImuBus = 1u << 5,           // IMU driver reported a bus (I2C) error
   kErrMotor = 1u << 6,            // motor driver reported an error
   kErrLink = 1u << 7,             // host link fault (reserved for the firmware loop)
+  kErrNumeric = 1u << 8,          // the core computed a non-finite value or met a divisor
+                                  // too near 0 (b, n^2): nothing stored, torque 0
 };
 
 // Hardware fault flags a caller passes in Input::hw_faults.

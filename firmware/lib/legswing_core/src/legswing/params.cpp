@@ -5,7 +5,8 @@
 namespace legswing {
 
 const ParamInfo kParamTable[kParamCount] = {
-#define LEGSWING_PARAM_INFO(name, kind, dflt, unit, doc) {#name, kKind##kind, dflt, unit, doc},
+#define LEGSWING_PARAM_INFO(name, kind, dflt, lo, hi, unit, doc) \
+  {#name, kKind##kind, dflt, lo, hi, unit, doc},
     LEGSWING_PARAMS(LEGSWING_PARAM_INFO)
 #undef LEGSWING_PARAM_INFO
 };
@@ -14,7 +15,8 @@ Params default_params() {
   Params p;
 #define LEGSWING_PARAM_DEFAULT_D(name, dflt) p.name = dflt;
 #define LEGSWING_PARAM_DEFAULT_U8(name, dflt) p.name = static_cast<uint8_t>(dflt);
-#define LEGSWING_PARAM_DEFAULT(name, kind, dflt, unit, doc) LEGSWING_PARAM_DEFAULT_##kind(name, dflt)
+#define LEGSWING_PARAM_DEFAULT(name, kind, dflt, lo, hi, unit, doc) \
+  LEGSWING_PARAM_DEFAULT_##kind(name, dflt)
   LEGSWING_PARAMS(LEGSWING_PARAM_DEFAULT)
 #undef LEGSWING_PARAM_DEFAULT
 #undef LEGSWING_PARAM_DEFAULT_U8
@@ -28,11 +30,21 @@ bool all_finite(const Params& p) {
   bool ok = true;
 #define LEGSWING_PARAM_FINITE_D(name) ok = ok && is_finite(p.name);
 #define LEGSWING_PARAM_FINITE_U8(name)
-#define LEGSWING_PARAM_FINITE(name, kind, dflt, unit, doc) LEGSWING_PARAM_FINITE_##kind(name)
+#define LEGSWING_PARAM_FINITE(name, kind, dflt, lo, hi, unit, doc) LEGSWING_PARAM_FINITE_##kind(name)
   LEGSWING_PARAMS(LEGSWING_PARAM_FINITE)
 #undef LEGSWING_PARAM_FINITE
 #undef LEGSWING_PARAM_FINITE_U8
 #undef LEGSWING_PARAM_FINITE_D
+  return ok;
+}
+
+// Every value inside its table range [min, max].
+bool all_in_range(const Params& p) {
+  bool ok = true;
+#define LEGSWING_PARAM_RANGE(name, kind, dflt, lo, hi, unit, doc) \
+  ok = ok && static_cast<double>(p.name) >= (lo) && static_cast<double>(p.name) <= (hi);
+  LEGSWING_PARAMS(LEGSWING_PARAM_RANGE)
+#undef LEGSWING_PARAM_RANGE
   return ok;
 }
 
@@ -71,9 +83,10 @@ ParamStatus validate(const Params& p) {
   }
   for (int i = 0; i < 3; ++i) {
     const ModelView m = model_view(p, i);
-    // b is the control sensitivity: if its interval held 0 the deadbeat law
-    // -(a/b) dz could divide by zero, and the sign of the correction flip.
-    if (!(m.b_lo > 0.0 || m.b_hi < 0.0)) return kParamBIncludesZero;
+    // b is the control sensitivity: if its interval held 0 (or came near
+    // it) the deadbeat law -(a/b) dz could divide by zero, and the sign of
+    // the correction flip.
+    if (!(m.b_lo >= kBMinMagnitude || m.b_hi <= -kBMinMagnitude)) return kParamBIncludesZero;
   }
   for (int i = 0; i < 3; ++i) {
     const ModelView m = model_view(p, i);
@@ -95,12 +108,13 @@ ParamStatus validate(const Params& p) {
     return kParamSafety;
   }
   if (!(p.m_hat > 0.0) || !(p.l_hat > 0.0)) return kParamModel;
+  if (!all_in_range(p)) return kParamRange;
   return kParamOk;
 }
 
 bool get_param(const Params& p, uint16_t id, double* value) {
   uint16_t index = 0;
-#define LEGSWING_PARAM_GET(name, kind, dflt, unit, doc) \
+#define LEGSWING_PARAM_GET(name, kind, dflt, lo, hi, unit, doc) \
   if (id == index) {                                   \
     *value = static_cast<double>(p.name);              \
     return true;                                       \
@@ -136,7 +150,7 @@ ParamStatus set_param(Params* active, uint16_t id, double value) {
   bool assigned = false;
 #define LEGSWING_PARAM_SET_D(name) assigned = assign_d(&proposed.name, value);
 #define LEGSWING_PARAM_SET_U8(name) assigned = assign_u8(&proposed.name, value);
-#define LEGSWING_PARAM_SET(name, kind, dflt, unit, doc) \
+#define LEGSWING_PARAM_SET(name, kind, dflt, lo, hi, unit, doc) \
   if (id == index) {                                   \
     LEGSWING_PARAM_SET_##kind(name)                    \
   }                                                    \

@@ -19,59 +19,63 @@
 
 namespace legswing {
 
-// X(name, kind, default, unit, description)
+// X(name, kind, default, min, max, unit, description)
 // kind: D = double, U8 = small unsigned enum/flag.
+// min, max: every value must lie in [min, max] (kParamRange, checked after
+// the relational checks below, which keep their own codes). Each bound is
+// there for a reason docs/parameters.md gives; together they make a dead
+// sensor stop the torque within stale_timeout <= 0.5 s whatever is set.
 #define LEGSWING_PARAMS(X)                                                              \
-  X(variant, U8, 0, "-", "0=1Mo-1Me-1Ad, 1=2Mo-2Me-1Ad, 2=2Mo-2Me-2Ad")                 \
-  X(adaptive, U8, 1, "-", "1 = adapt a,b (eqs. 8-11), 0 = fixed (non-adaptive)")         \
-  X(perf, U8, 0, "-", "performance variable z: 0 = energy E, 1 = angular speed")         \
-  X(formulation, U8, 1, "-", "0 = delta form of eq. 7 (paper), 1 = affine (adds c)")     \
-  X(z0, D, 4.9298, "J or rad/s", "target z0: 0.5*m_hat*l_hat^2*3.14^2 for energy")       \
-  X(m_hat, D, 1.0, "kg", "model mass used in E = 0.5*m_hat*l_hat^2*w^2")                 \
-  X(l_hat, D, 1.0, "m", "model length used in E")                                        \
-  X(t_s, D, 0.1, "s", "pulse duration after the event")                                  \
-  X(u0, D, 0.0, "N*m", "nominal torque U0 (first half swing; second half uses -U0)")     \
-  X(u_min, D, -100.0, "N*m", "lower saturation of the pulse torque")                     \
-  X(u_max, D, 100.0, "N*m", "upper saturation of the pulse torque")                      \
-  X(torque_limit, D, 100.0, "N*m", "absolute safety limit; |u_min|,|u_max| <= this")     \
-  X(eps, D, 0.1, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")               \
-  X(lambda_a, D, 0.25, "-", "learning rate of a, in (0,2)")                              \
-  X(lambda_b, D, 0.75, "-", "learning rate of b, in (0,2)")                              \
-  X(lambda_c, D, 1.0, "-", "learning rate of c (affine only), in (0,2)")                 \
-  X(c_scale, D, 2.0, "-", "affine: constant regressor entry s; the offset is c*s (> 0)")   \
-  X(a1, D, 1.0, "-", "1Mo: initial a")                                                   \
-  X(b1, D, 0.1546, "z/(N*m)", "1Mo: initial b")                                          \
-  X(c1, D, 0.0, "z", "1Mo: initial c (affine)")                                          \
-  X(a1_lo, D, 0.8124, "-", "1Mo: lower bound of a")                                      \
-  X(a1_hi, D, 1.0, "-", "1Mo: upper bound of a")                                         \
-  X(b1_lo, D, 0.1262, "z/(N*m)", "1Mo: lower bound of b")                                \
-  X(b1_hi, D, 0.1546, "z/(N*m)", "1Mo: upper bound of b")                                \
-  X(c1_lo, D, -2.0, "z", "1Mo: lower bound of c")                                        \
-  X(c1_hi, D, 2.0, "z", "1Mo: upper bound of c")                                         \
-  X(a2, D, 1.0, "-", "2Mo first half (i -> i+0.5): initial a")                           \
-  X(b2, D, 0.1546, "z/(N*m)", "2Mo first half: initial b")                               \
-  X(c2, D, 0.0, "z", "2Mo first half: initial c")                                        \
-  X(a2_lo, D, 0.9016, "-", "2Mo first half: lower bound of a")                           \
-  X(a2_hi, D, 1.0, "-", "2Mo first half: upper bound of a")                              \
-  X(b2_lo, D, 0.1397, "z/(N*m)", "2Mo first half: lower bound of b")                     \
-  X(b2_hi, D, 0.1546, "z/(N*m)", "2Mo first half: upper bound of b")                     \
-  X(c2_lo, D, -2.0, "z", "2Mo first half: lower bound of c")                             \
-  X(c2_hi, D, 2.0, "z", "2Mo first half: upper bound of c")                              \
-  X(a3, D, 1.0, "-", "2Mo second half (i+0.5 -> i+1): initial a (2Ad: unused)")          \
-  X(b3, D, -0.1546, "z/(N*m)", "2Mo second half: initial b, negative (2Ad: -b2)")        \
-  X(c3, D, 0.0, "z", "2Mo second half: initial c (2Ad: c2)")                             \
-  X(a3_lo, D, 0.9016, "-", "2Mo second half: lower bound of a")                          \
-  X(a3_hi, D, 1.0, "-", "2Mo second half: upper bound of a")                             \
-  X(b3_lo, D, -0.1546, "z/(N*m)", "2Mo second half: lower bound of b")                   \
-  X(b3_hi, D, -0.1397, "z/(N*m)", "2Mo second half: upper bound of b")                   \
-  X(c3_lo, D, -2.0, "z", "2Mo second half: lower bound of c")                            \
-  X(c3_hi, D, 2.0, "z", "2Mo second half: upper bound of c")                             \
-  X(alpha_theta, D, 1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")   \
-  X(alpha_omega, D, 1.0, "-", "exponential filter gain for omega, in (0,1]")             \
-  X(theta_arm, D, 0.05, "rad", "event hysteresis: |theta| must exceed this between events") \
-  X(theta_max, D, 2.0, "rad", "|theta| above this is a latched sensor fault (well below pi)") \
-  X(omega_max, D, 40.0, "rad/s", "|omega| above this is a sensor fault")                 \
-  X(stale_timeout, D, 0.05, "s", "no fresh IMU sample for this long is a fault")
+  X(variant, U8, 0, 0, 2, "-", "0=1Mo-1Me-1Ad, 1=2Mo-2Me-1Ad, 2=2Mo-2Me-2Ad")                        \
+  X(adaptive, U8, 1, 0, 1, "-", "1 = adapt a,b (eqs. 8-11), 0 = fixed (non-adaptive)")               \
+  X(perf, U8, 0, 0, 1, "-", "performance variable z: 0 = energy E, 1 = angular speed")               \
+  X(formulation, U8, 1, 0, 1, "-", "0 = delta form of eq. 7 (paper), 1 = affine (adds c)")           \
+  X(z0, D, 4.9298, 0.0, 1000.0, "J or rad/s", "target z0: 0.5*m_hat*l_hat^2*3.14^2 for energy")      \
+  X(m_hat, D, 1.0, 0.001, 100.0, "kg", "model mass used in E = 0.5*m_hat*l_hat^2*w^2")               \
+  X(l_hat, D, 1.0, 0.001, 10.0, "m", "model length used in E")                                       \
+  X(t_s, D, 0.1, 0.001, 1.0, "s", "pulse duration after the event")                                  \
+  X(u0, D, 0.0, -200.0, 200.0, "N*m", "nominal torque U0 (first half swing; second half uses -U0)")  \
+  X(u_min, D, -100.0, -200.0, 200.0, "N*m", "lower saturation of the pulse torque")                  \
+  X(u_max, D, 100.0, -200.0, 200.0, "N*m", "upper saturation of the pulse torque")                   \
+  X(torque_limit, D, 100.0, 0.001, 200.0, "N*m", "absolute safety limit; |u_min|,|u_max| <= this")   \
+  X(eps, D, 0.1, 1e-6, 1e6, "-", "epsilon of the normaliser n^2 = eps + X'X (eq. 3)")                \
+  X(lambda_a, D, 0.25, 0.0, 2.0, "-", "learning rate of a, in (0,2)")                                \
+  X(lambda_b, D, 0.75, 0.0, 2.0, "-", "learning rate of b, in (0,2)")                                \
+  X(lambda_c, D, 1.0, 0.0, 2.0, "-", "learning rate of c (affine only), in (0,2)")                   \
+  X(c_scale, D, 2.0, 0.001, 1000.0, "-", "affine: constant regressor entry s; the offset is c*s (> 0)") \
+  X(a1, D, 1.0, 0.0, 2.0, "-", "1Mo: initial a")                                                     \
+  X(b1, D, 0.1546, -10.0, 10.0, "z/(N*m)", "1Mo: initial b")                                         \
+  X(c1, D, 0.0, -100.0, 100.0, "z", "1Mo: initial c (affine)")                                       \
+  X(a1_lo, D, 0.8124, 0.0, 2.0, "-", "1Mo: lower bound of a")                                        \
+  X(a1_hi, D, 1.0, 0.0, 2.0, "-", "1Mo: upper bound of a")                                           \
+  X(b1_lo, D, 0.1262, -10.0, 10.0, "z/(N*m)", "1Mo: lower bound of b")                               \
+  X(b1_hi, D, 0.1546, -10.0, 10.0, "z/(N*m)", "1Mo: upper bound of b")                               \
+  X(c1_lo, D, -2.0, -100.0, 100.0, "z", "1Mo: lower bound of c")                                     \
+  X(c1_hi, D, 2.0, -100.0, 100.0, "z", "1Mo: upper bound of c")                                      \
+  X(a2, D, 1.0, 0.0, 2.0, "-", "2Mo first half (i -> i+0.5): initial a")                             \
+  X(b2, D, 0.1546, -10.0, 10.0, "z/(N*m)", "2Mo first half: initial b")                              \
+  X(c2, D, 0.0, -100.0, 100.0, "z", "2Mo first half: initial c")                                     \
+  X(a2_lo, D, 0.9016, 0.0, 2.0, "-", "2Mo first half: lower bound of a")                             \
+  X(a2_hi, D, 1.0, 0.0, 2.0, "-", "2Mo first half: upper bound of a")                                \
+  X(b2_lo, D, 0.1397, -10.0, 10.0, "z/(N*m)", "2Mo first half: lower bound of b")                    \
+  X(b2_hi, D, 0.1546, -10.0, 10.0, "z/(N*m)", "2Mo first half: upper bound of b")                    \
+  X(c2_lo, D, -2.0, -100.0, 100.0, "z", "2Mo first half: lower bound of c")                          \
+  X(c2_hi, D, 2.0, -100.0, 100.0, "z", "2Mo first half: upper bound of c")                           \
+  X(a3, D, 1.0, 0.0, 2.0, "-", "2Mo second half (i+0.5 -> i+1): initial a (2Ad: unused)")            \
+  X(b3, D, -0.1546, -10.0, 10.0, "z/(N*m)", "2Mo second half: initial b, negative (2Ad: -b2)")       \
+  X(c3, D, 0.0, -100.0, 100.0, "z", "2Mo second half: initial c (2Ad: c2)")                          \
+  X(a3_lo, D, 0.9016, 0.0, 2.0, "-", "2Mo second half: lower bound of a")                            \
+  X(a3_hi, D, 1.0, 0.0, 2.0, "-", "2Mo second half: upper bound of a")                               \
+  X(b3_lo, D, -0.1546, -10.0, 10.0, "z/(N*m)", "2Mo second half: lower bound of b")                  \
+  X(b3_hi, D, -0.1397, -10.0, 10.0, "z/(N*m)", "2Mo second half: upper bound of b")                  \
+  X(c3_lo, D, -2.0, -100.0, 100.0, "z", "2Mo second half: lower bound of c")                         \
+  X(c3_hi, D, 2.0, -100.0, 100.0, "z", "2Mo second half: upper bound of c")                          \
+  X(alpha_theta, D, 1.0, 0.0, 1.0, "-", "exponential filter gain for theta, in (0,1]; 1 = none")     \
+  X(alpha_omega, D, 1.0, 0.0, 1.0, "-", "exponential filter gain for omega, in (0,1]")               \
+  X(theta_arm, D, 0.05, 0.001, 1.0, "rad", "event hysteresis: |theta| must exceed this between events") \
+  X(theta_max, D, 2.0, 0.1, 3.0, "rad", "|theta| above this is a latched sensor fault (well below pi)") \
+  X(omega_max, D, 40.0, 0.1, 100.0, "rad/s", "|omega| above this is a sensor fault")                 \
+  X(stale_timeout, D, 0.05, 0.001, 0.5, "s", "no fresh IMU sample for this long is a fault")
 
 enum Variant : uint8_t { kVariant1Mo1Me1Ad = 0, kVariant2Mo2Me1Ad = 1, kVariant2Mo2Me2Ad = 2 };
 enum Perf : uint8_t { kPerfEnergy = 0, kPerfOmega = 1 };
@@ -80,7 +84,7 @@ enum Formulation : uint8_t { kFormulationDelta = 0, kFormulationAffine = 1 };
 struct Params {
 #define LEGSWING_PARAM_FIELD_D(name) double name;
 #define LEGSWING_PARAM_FIELD_U8(name) uint8_t name;
-#define LEGSWING_PARAM_FIELD(name, kind, dflt, unit, doc) LEGSWING_PARAM_FIELD_##kind(name)
+#define LEGSWING_PARAM_FIELD(name, kind, dflt, lo, hi, unit, doc) LEGSWING_PARAM_FIELD_##kind(name)
   LEGSWING_PARAMS(LEGSWING_PARAM_FIELD)
 #undef LEGSWING_PARAM_FIELD
 #undef LEGSWING_PARAM_FIELD_U8
@@ -105,7 +109,12 @@ enum ParamStatus : uint8_t {
   kParamModel = 13,          // m_hat or l_hat <= 0
   kParamUnknownId = 14,      // wire: no parameter with that id
   kParamNotInteger = 15,     // wire: an U8 parameter given a fractional value
+  kParamRange = 16,          // a value outside its [min, max] in the table
 };
+
+// The b interval of every model must keep this far from 0 (z/(N*m)): the
+// deadbeat law divides by b. The paper's b is about 0.15.
+constexpr double kBMinMagnitude = 1e-3;
 
 enum ParamKind : uint8_t { kKindD = 0, kKindU8 = 1 };
 
@@ -113,13 +122,15 @@ struct ParamInfo {
   const char* name;
   ParamKind kind;
   double default_value;
+  double min_value;
+  double max_value;
   const char* unit;
   const char* doc;
 };
 
 // Number of parameters; a parameter's wire id is its index in the table.
 enum : uint16_t {
-#define LEGSWING_PARAM_COUNT_ONE(name, kind, dflt, unit, doc) +1
+#define LEGSWING_PARAM_COUNT_ONE(name, kind, dflt, lo, hi, unit, doc) +1
   kParamCount = 0 LEGSWING_PARAMS(LEGSWING_PARAM_COUNT_ONE)
 #undef LEGSWING_PARAM_COUNT_ONE
 };

@@ -69,6 +69,7 @@ static_assert(legswing::kParamSafety == 12, "schema ParamStatus.safety != core")
 static_assert(legswing::kParamModel == 13, "schema ParamStatus.model != core");
 static_assert(legswing::kParamUnknownId == 14, "schema ParamStatus.unknown_id != core");
 static_assert(legswing::kParamNotInteger == 15, "schema ParamStatus.not_integer != core");
+static_assert(legswing::kParamRange == 16, "schema ParamStatus.range != core");
 
 // CommandStatus: result of start (stop, estop and clear always answer ok) (core enum; values checked here)
 static_assert(legswing::kCmdOk == 0, "schema CommandStatus.ok != core");
@@ -90,6 +91,7 @@ static_assert(legswing::kErrEstop == 16, "schema ErrorBit.estop != core");
 static_assert(legswing::kErrImuBus == 32, "schema ErrorBit.imu_bus != core");
 static_assert(legswing::kErrMotor == 64, "schema ErrorBit.motor != core");
 static_assert(legswing::kErrLink == 128, "schema ErrorBit.link != core");
+static_assert(legswing::kErrNumeric == 256, "schema ErrorBit.numeric != core");
 
 // Variant: the paper's controller variants (Sec. 3.5); a value's label is its key with '-' for '_' (core enum; values checked here)
 static_assert(legswing::kVariant1Mo1Me1Ad == 0, "schema Variant.1Mo_1Me_1Ad != core");

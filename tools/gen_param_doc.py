@@ -1,0 +1,79 @@
+"""Write the parameter table of docs/parameters.md from the core's table.
+
+Names, kinds, units, defaults and bounds come from the compiled table
+(``legswing._native.param_table()``, i.e. params.hpp); the reason for each
+bound is written here, next to nothing else. ``--check`` fails if the doc is
+out of date (tests/test_params.py runs it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from legswing import _native
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
+BEGIN, END = "<!-- gen_param_doc.py: begin -->", "<!-- gen_param_doc.py: end -->"
+
+_AB = "a: the share of dz that survives an interval (paper: 0.81..1); outside [0, 2] no deadbeat law helps"
+_B = "b: z per N*m (paper 0.15); every b interval must also keep |b| >= 1e-3 (kBMinMagnitude): the law divides by b"
+_C = "c: an offset of the order of z"
+WHY = {
+    "variant": "three variants", "adaptive": "a flag", "perf": "two performance variables",
+    "formulation": "two formulations",
+    "z0": "an energy or a speed at the bottom is >= 0; 1000 keeps z0 - z far from overflow",
+    "m_hat": "a leg's model mass; E stays finite and away from 0",
+    "l_hat": "a leg's model length; E stays finite and away from 0",
+    "t_s": "at least one tick; at most about a half swing",
+    "u0": "inside the largest torque_limit",
+    "u_min": "inside the largest torque_limit (and >= -torque_limit)",
+    "u_max": "inside the largest torque_limit (and <= torque_limit)",
+    "torque_limit": "twice the paper's 100 N*m; the motor configuration clamps harder",
+    "eps": "n^2 = eps + X'X divides the adaptive step: eps keeps it >= 1e-6",
+    "lambda_a": "eq. 4: 0 < lambda < 2 (open interval, ParamStatus lambda)",
+    "lambda_b": "eq. 4: 0 < lambda < 2", "lambda_c": "eq. 4: 0 < lambda < 2",
+    "c_scale": "a constant regressor entry of the order of dz, > 0",
+    "alpha_theta": "(0, 1]: 0 would freeze the filter (ParamStatus filter)",
+    "alpha_omega": "(0, 1]", "theta_arm": "hysteresis well inside the swing, below theta_max",
+    "theta_max": "below pi: the IMU angle wraps at +-pi, so a limit at or above it never trips",
+    "omega_max": "a leg swings at ~10 rad/s; 100 rad/s can only be a sensor fault",
+    "stale_timeout": "a dead IMU zeroes the torque within 0.5 s whatever is set",
+}
+
+
+def why(name: str) -> str:
+    if name in WHY:
+        return WHY[name]
+    return {"a": _AB, "b": _B, "c": _C}[name[0]]
+
+
+def table() -> str:
+    rows = ["| id | name | kind | unit | default | min | max | why these bounds |",
+            "|---|---|---|---|---|---|---|---|"]
+    for i, (name, kind, default, unit, _doc, lo, hi) in enumerate(_native.param_table()):
+        rows.append(f"| {i} | `{name}` | {kind} | {unit} | {default:g} | {lo:g} | {hi:g} | {why(name)} |")
+    return "\n".join([BEGIN, *rows, END])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="fail if docs/parameters.md is out of date")
+    args = ap.parse_args()
+    text = DOC.read_text()
+    a, b = text.index(BEGIN), text.index(END) + len(END)
+    new = text[:a] + table() + text[b:]
+    if args.check:
+        if new != text:
+            print("gen_param_doc: docs/parameters.md is out of date; run python tools/gen_param_doc.py",
+                  file=sys.stderr)
+            return 1
+        return 0
+    DOC.write_text(new)
+    print(f"wrote {DOC}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
