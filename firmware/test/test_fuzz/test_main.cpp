@@ -133,6 +133,61 @@ bool same_params(const Params& a, const Params& b, int except) {
 
 long g_iterations = 100000;
 
+// A command flood with one Estop somewhere in it, all on the link at once
+// (<= 4096 bytes, what the link holds): the Estop latches in that very tick,
+// and with nothing after it in the flood the e-stop stays latched however
+// the frames before it were queued: nothing sent before it runs after it.
+void test_estop_first_in_any_flood() {
+  static Bench b;
+  static uint8_t input[4096];
+  static uint8_t raw[proto::kMaxFrame];
+  long floods = 0, frames_before = 0;
+  const long runs = g_iterations / 20 + 1;
+  for (long it = 0; it < runs; ++it) {
+    b.app.begin();
+    b.host.rx_len = b.host.rx_pos = 0;
+    b.host.tx_len = 0;
+    b.imu.status = kImuFresh;
+    b.clock.set(1000);
+    b.app.tick(0);  // power-on tick
+    size_t n = 0;
+    const uint32_t before = below(300);
+    for (uint32_t k = 0; k < before && n + 80 < sizeof input; ++k) {
+      size_t m = valid_frame(input + n, sizeof input - n - 40);
+      if (below(8) == 0 && m > 2) input[n + below(static_cast<uint32_t>(m - 1))] ^= 0x5A;  // damage
+      n += m;
+    }
+    frames_before += before;
+    const size_t e = proto::encode_frame(proto::Estop{}, 7, 0, raw, sizeof raw, input + n,
+                                         sizeof input - n);
+    CHECK(e > 0);
+    n += e;
+    // frames after the Estop may hold a ClearFaults, which may clear it later
+    const uint32_t after = below(2) == 0 ? 0 : below(20);
+    for (uint32_t k = 0; k < after && n + 80 < sizeof input; ++k) {
+      n += valid_frame(input + n, sizeof input - n);
+    }
+    b.host.give(input, n);
+    b.clock.set(2000);
+    b.app.tick(0);
+    CHECK((b.app.state().errors & kErrEstop) != 0);
+    CHECK(b.app.state().mode == kModeFault);
+    CHECK(b.motor.torque == 0.0);
+    if (after == 0) {
+      for (int k = 0; k < 400; ++k) {
+        b.clock.set(3000 + 1000 * static_cast<uint32_t>(k));
+        b.app.tick(0);
+        b.host.tx_len = 0;
+      }
+      CHECK((b.app.state().errors & kErrEstop) != 0);
+      CHECK(b.motor.torque == 0.0);
+    }
+    ++floods;
+  }
+  printf("fuzz: e-stop floods %ld (%ld frames ahead of the Estop), every Estop latched in "
+         "its arrival tick\n", floods, frames_before);
+}
+
 void test_fuzz() {
   const long iterations = g_iterations;
   static Bench b;
@@ -214,4 +269,5 @@ TEST_MAIN_BEGIN()
 if (argc > 1) g_iterations = atol(argv[1]);
 if (argc > 2) g_rng = static_cast<uint64_t>(atoll(argv[2])) | 1u;
 RUN(test_fuzz);
+RUN(test_estop_first_in_any_flood);
 TEST_MAIN_END()

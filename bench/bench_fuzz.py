@@ -1,0 +1,63 @@
+"""Fuzzing at scale: the firmware's command and frame parsers under ASan + UBSan.
+
+Builds firmware/test/test_fuzz with -fsanitize=address,undefined (as
+tests/test_firmware_native.py does at 2·10^5 inputs) and runs it at 10^6
+seeded inputs. A crash or sanitizer report ends the run non-zero.
+Prints ``name: value unit`` lines.
+Run: ``python bench/bench_fuzz.py [--inputs 1000000] [--seed 12345]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.test_firmware_native import SANITIZE, _compile_all, _link_test  # noqa: E402
+
+
+def line(name: str, value: float, unit: str) -> None:
+    print(f"{name}: {value:.6g} {unit}", flush=True)
+
+
+def firmware_fuzz(inputs: int, seed: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        objs = _compile_all("g++", SANITIZE, Path(tmp) / "obj")
+        exe = _link_test("test_fuzz", objs, Path(tmp))
+        t0 = time.perf_counter()
+        r = subprocess.run([str(exe), str(inputs), str(seed)], capture_output=True, text=True)
+        dt = time.perf_counter() - t0
+    m = re.search(r"fuzz: command inputs (\d+) \((\d+) with an intact frame\)", r.stdout)
+    floods = re.search(r"fuzz: e-stop floods (\d+) \((\d+) frames", r.stdout)
+    noise = re.search(r"noise bytes ~(\d+)", r.stdout)
+    failures = re.search(r"failures: (\d+)", r.stdout)
+    crashed = r.returncode != 0 and failures is None  # a sanitizer aborts before the summary
+    line("firmware_fuzz_command_inputs", int(m.group(1)) if m else 0, "inputs")
+    line("firmware_fuzz_inputs_with_intact_frame", int(m.group(2)) if m else 0, "inputs")
+    line("firmware_fuzz_frame_decoder_noise", int(noise.group(1)) if noise else 0, "bytes")
+    line("firmware_fuzz_estop_floods", int(floods.group(1)) if floods else 0, "floods")
+    line("firmware_fuzz_crashes", 1 if crashed else 0, "count")
+    line("firmware_fuzz_invariant_failures", int(failures.group(1)) if failures else -1, "count")
+    line("firmware_fuzz_seconds", dt, "s")
+    if r.returncode != 0:
+        print(r.stdout[-4000:] + r.stderr[-4000:], file=sys.stderr)
+        raise SystemExit(1)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--inputs", type=int, default=1_000_000)
+    ap.add_argument("--seed", type=int, default=12345)
+    args = ap.parse_args()
+    firmware_fuzz(args.inputs, args.seed)
+
+
+if __name__ == "__main__":
+    main()
