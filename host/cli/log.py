@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from legswing.host.device.port import DEFAULT_BAUD, PortError
-from legswing.host.device.relay import RelayBusyError
+from legswing.host.device.relay import RelayBusyError, RelaySecurityError
 from legswing.host.errors import UserError
 from legswing.host.record.decode import DecodeSummary, decode_raw
 from legswing.host.record.logger import HANDSHAKE_TIMEOUT_S, LoggerError, LogSummary, log
@@ -74,7 +74,7 @@ def _log_main(args: argparse.Namespace) -> int:
                       status_every=args.status_every,
                       handshake_timeout=args.handshake_timeout, host_time=args.host_time,
                       run_file=args.run_file)
-    except (PortError, LoggerError, RelayBusyError, RunFolderError) as exc:
+    except (PortError, LoggerError, RelayBusyError, RelaySecurityError, RunFolderError) as exc:
         raise UserError(str(exc)) from None
     print(format_log_summary(summary))
     return 0

@@ -57,7 +57,10 @@ def request(port: str, msg: P.Message, timeout: float = TIMEOUT_S,
     """Send ``msg`` and return the firmware's reply to it."""
     seq = _new_seq()
     frame = P.encode_frame(msg, seq=seq)
-    conn = control.connect(port)
+    try:
+        conn = control.connect(port)
+    except control.RelaySecurityError as exc:
+        raise CommandError(str(exc)) from None
     if conn is not None:
         with conn:
             reply = _via_socket(conn, frame, seq, msg, timeout)

@@ -99,6 +99,15 @@ class Link:
             self._lost(str(exc))
             return False
 
+    def discard_output(self) -> None:
+        """Drop bytes written but not yet sent to the device (tcflush TCOFLUSH)."""
+        if self._port is None:
+            return
+        try:
+            self._port.reset_output_buffer()
+        except (serial.SerialException, OSError, AttributeError, NotImplementedError):
+            pass  # a URL transport without an output queue of its own
+
     def close(self) -> None:
         if self._port is not None:
             try:

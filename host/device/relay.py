@@ -11,27 +11,79 @@ The command and its reply are then in the run's byte stream too.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
 import socket
-import tempfile
+import stat
+import struct
 from pathlib import Path
 
 from legswing.host.wire import codec as P
 
 _BACKLOG = 4
 _MAX_CLIENT_BYTES = 4 * P.MAX_ENCODED_FRAME
+MAX_CLIENTS = 8  # command clients served at once; more are turned away
+_ACCEPTS_PER_POLL = 4 * MAX_CLIENTS  # bounded: a connection flood cannot stall the logger
+_UCRED = struct.Struct("3i")  # struct ucred: pid, uid, gid
+FALLBACK_BASE = Path("/tmp")  # without $XDG_RUNTIME_DIR: FALLBACK_BASE/legswing-<uid>
+
+
+class RelayBusyError(RuntimeError):
+    """Another logger already records this port."""
+
+
+class RelaySecurityError(RuntimeError):
+    """The relay's directory or socket is not private to this user: not used."""
+
+
+def relay_dir() -> Path:
+    """This user's private directory for relay sockets, made and checked.
+
+    ``$XDG_RUNTIME_DIR/legswing`` when the runtime directory is there, else
+    ``/tmp/legswing-<uid>``. Either must be a real directory (not a symlink)
+    owned by this user with no access for group or others; anything else,
+    say one another user made in advance, is refused, never used.
+    """
+    uid = os.getuid()
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    base = Path(runtime) if runtime and os.path.isabs(runtime) else None
+    if base is not None and not _private_dir(base, uid):
+        base = None
+    path = base / "legswing" if base is not None else FALLBACK_BASE / f"legswing-{uid}"
+    try:
+        os.mkdir(path, 0o700)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise RelaySecurityError(f"cannot create the relay directory {path}: {exc.strerror}") from None
+    if not _private_dir(path, uid):
+        raise RelaySecurityError(
+            f"{path} is not a private directory of uid {uid} (a symlink, another owner, or "
+            "open to others): refusing to use it for the relay socket; remove it")
+    return path
+
+
+def _private_dir(path: Path, uid: int) -> bool:
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    return stat.S_ISDIR(st.st_mode) and st.st_uid == uid and st.st_mode & 0o077 == 0
 
 
 def socket_path(url: str) -> Path:
     """The relay socket for ``url`` (a device path is made absolute first)."""
     key = url if "://" in url else os.path.abspath(url)
     digest = hashlib.sha1(key.encode()).hexdigest()[:16]
-    return Path(tempfile.gettempdir()) / f"legswing-{digest}.sock"
+    return relay_dir() / f"{digest}.sock"
 
 
-class RelayBusyError(RuntimeError):
-    """Another logger already records this port."""
+def peer_uid(sock: socket.socket) -> int:
+    """The uid of the process at the other end of a Unix socket (SO_PEERCRED)."""
+    _pid, uid, _gid = _UCRED.unpack(sock.getsockopt(socket.SOL_SOCKET, socket.SO_PEERCRED,
+                                                    _UCRED.size))
+    return int(uid)
 
 
 class RelayServer:
@@ -39,27 +91,52 @@ class RelayServer:
 
     def __init__(self, url: str) -> None:
         self.path = socket_path(url)
-        if self.path.exists():
+        try:
+            os.lstat(self.path)
+        except FileNotFoundError:
+            pass
+        else:
+            # Only this user can place anything in the private directory: a
+            # live logger of ours is busy; anything else (a socket left by a
+            # killed logger, a dangling symlink, a file) is removed.
             if _alive(self.path):
                 raise RelayBusyError(f"another legswing log is recording {url} "
                                      f"(relay socket {self.path})")
-            self.path.unlink()  # left by a logger that was killed
+            os.unlink(self.path)
         self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        self._sock.bind(str(self.path))
+        old_umask = os.umask(0o177)  # the socket is born 0600
+        try:
+            self._sock.bind(str(self.path))
+        finally:
+            os.umask(old_umask)
+        os.chmod(self.path, 0o600)
         self._sock.listen(_BACKLOG)
         self._sock.setblocking(False)
         self._clients: list[tuple[socket.socket, bytearray]] = []
         self.forwarded = 0
+        self.refused = 0  # connections turned away: another uid, or too many clients
 
-    def poll(self) -> list[bytes]:
-        """Accept clients; return the complete frames they sent (with delimiter)."""
-        while True:
+    def _accept(self) -> None:
+        for _ in range(_ACCEPTS_PER_POLL):
             try:
                 conn, _ = self._sock.accept()
             except (BlockingIOError, InterruptedError):
-                break
+                return
+            except OSError as exc:
+                if exc.errno in (errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM):
+                    return  # out of descriptors: serve who is connected, retry next turn
+                raise
+            if len(self._clients) >= MAX_CLIENTS or peer_uid(conn) != os.getuid():
+                self.refused += 1
+                conn.close()
+                continue
             conn.setblocking(False)
             self._clients.append((conn, bytearray()))
+
+    def poll(self) -> list[bytes]:
+        """Accept clients; return the complete frames they sent (with delimiter),
+        e-stops first."""
+        self._accept()
         frames: list[bytes] = []
         for conn, buf in list(self._clients):
             try:
@@ -78,7 +155,8 @@ class RelayServer:
             if len(buf) > _MAX_CLIENT_BYTES:
                 self._drop(conn)
         self.forwarded += len(frames)
-        return frames
+        estops = [f for f in frames if is_estop(f)]
+        return estops + [f for f in frames if not is_estop(f)] if estops else frames
 
     def broadcast(self, msg: P.Message) -> None:
         """Send a reply-stream message to every client."""
@@ -117,10 +195,24 @@ def _alive(path: Path) -> bool:
         s.close()
 
 
+def is_estop(frame: bytes) -> bool:
+    """True for an intact Estop command frame (with its delimiter)."""
+    try:
+        return isinstance(P.decode_frame(frame.rstrip(b"\x00")), P.Estop)
+    except ValueError:  # FrameError, DecodeError
+        return False
+
+
 def connect(url: str) -> socket.socket | None:
-    """A connection to the logger recording ``url``, or None if there is none."""
+    """A connection to the logger recording ``url``, or None if there is none.
+
+    RelaySecurityError if the socket answers but is not this user's logger.
+    """
     path = socket_path(url)
-    if not path.exists():
+    try:
+        if not stat.S_ISSOCK(os.lstat(path).st_mode):
+            return None
+    except OSError:
         return None
     s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
@@ -128,4 +220,9 @@ def connect(url: str) -> socket.socket | None:
     except OSError:
         s.close()
         return None
+    uid = peer_uid(s)
+    if uid != os.getuid():
+        s.close()
+        raise RelaySecurityError(f"the relay socket {path} is served by uid {uid}, not by you: "
+                                 "not sending anything there")
     return s

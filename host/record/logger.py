@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from legswing.host.device.port import DEFAULT_BAUD, Link
-from legswing.host.device.relay import RelayServer
+from legswing.host.device.relay import RelayServer, is_estop
 from legswing.host.record.recorder import Recorder
 from legswing.host.record.status import RateMeter, status_line
 from legswing.host.run.folder import create_run_dir, write_json_atomic
@@ -205,7 +205,13 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             data = link.read()
             now = time.monotonic()
             rec.feed(data, now - t0 if host_time else None)
-            for frame in relay.poll():
+            frames = relay.poll()
+            if frames and is_estop(frames[0]):
+                # an e-stop goes ahead of everything still queued for the
+                # device: commands written before it and not yet sent are
+                # discarded (their clients time out), as the firmware does
+                link.discard_output()
+            for frame in frames:
                 link.write(frame)
             if len(link.gaps) != gaps_seen or (link.up and not was_up):
                 if len(link.gaps) > gaps_seen:

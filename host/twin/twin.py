@@ -287,7 +287,10 @@ class _Device:
     def command(self, port: str, msg: P.Message) -> P.Message:
         """Send ``msg`` through the logger, as `legswing params/start/stop` do; its reply."""
         seq = int.from_bytes(os.urandom(4), "little")
-        conn = control.connect(port)
+        try:
+            conn = control.connect(port)
+        except control.RelaySecurityError as exc:
+            raise TwinError(str(exc)) from None
         if conn is None:
             raise TwinError("the logger's relay socket is not there (did `legswing log` fail?)")
         with conn:
