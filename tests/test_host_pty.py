@@ -175,7 +175,9 @@ def test_a_vanished_port_is_reopened_and_the_gap_recorded(rig: Rig) -> None:
     assert gaps[0]["back_at"] - gaps[0]["lost_at"] >= 0.4  # the writer stayed away 0.5 s
     c = run.sidecar["counters"]
     assert c["dropped_frames"] == seqs[-1] + 1 - len(seqs) >= len(away)
-    assert len(run.sidecar["param_snapshots"]) >= 2  # re-read after the reopen
+    # re-read after the reopen; the same set is counted, not stored again
+    assert len(run.sidecar["param_snapshots"]) == 1
+    assert c["repeated_param_snapshots"] >= 1
     res = verify_run(run.path)
     assert res.mismatch is None and res.verified_ticks == 5 * len(before)
     assert res.skipped_ticks == run.rows - 5 * len(before)  # no start after the gap

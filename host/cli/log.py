@@ -56,13 +56,14 @@ def format_log_summary(s: LogSummary) -> str:
     return (f"run: {s.run}\nended: {s.reason} after {s.seconds:.1f} s\n"
             f"rows: {s.rows}\nframes: {s.frames}\ndropped frames: {s.dropped}\n"
             f"damaged frames: {s.bad_frames} (crc {s.crc_errors})\nresyncs: {s.resyncs}\n"
-            f"port gaps: {s.gaps}")
+            f"port gaps: {s.gaps}\nframes with bad fields (skipped): {s.invalid}")
 
 
 def format_decode_summary(s: DecodeSummary) -> str:
     return (f"run: {s.run}\nbytes: {s.bytes}\nframes: {s.frames}\nrows: {s.rows}\n"
             f"dropped frames: {s.dropped}\ndamaged frames: {s.bad_frames} "
-            f"(crc {s.crc_errors})\nresyncs: {s.resyncs}")
+            f"(crc {s.crc_errors})\nresyncs: {s.resyncs}\n"
+            f"frames with bad fields (skipped): {s.invalid}")
 
 
 def _log_main(args: argparse.Namespace) -> int:

@@ -27,7 +27,7 @@ from typing import Any, TextIO
 
 from legswing.host.device.port import DEFAULT_BAUD, Link
 from legswing.host.device.relay import RelayServer, is_estop
-from legswing.host.record.recorder import Recorder
+from legswing.host.record.recorder import Recorder, RecordError
 from legswing.host.record.status import RateMeter, status_line
 from legswing.host.run.folder import create_run_dir, write_json_atomic
 from legswing.host.wire import codec as P
@@ -59,6 +59,7 @@ class LogSummary:
     crc_errors: int
     resyncs: int
     gaps: int
+    invalid: int = 0  # intact frames whose fields failed the checks (skipped)
 
 
 class _CommandSeq:
@@ -117,7 +118,12 @@ def handshake(link: Link, seqs: _CommandSeq, timeout: float = HANDSHAKE_TIMEOUT_
 
 @contextlib.contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM ends the run like Ctrl-C (files closed, sidecar final)."""
+    """SIGINT and SIGTERM end the run cleanly (files closed, sidecar final).
+
+    Both handlers are the logger's own, whatever it inherited: a shell
+    starts a background job (``legswing log … &``) with SIGINT ignored,
+    and the run must still end cleanly on Ctrl-C's signal.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -125,11 +131,12 @@ def sigterm_as_interrupt() -> Iterator[None]:
     def _raise(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
-    old = signal.signal(signal.SIGTERM, _raise)
+    old = {sig: signal.signal(sig, _raise) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def log(
@@ -170,14 +177,26 @@ def log(
             run = create_run_dir(out)
             if run_file is not None:
                 write_json_atomic(run_file, {"run": str(run)})
-            rec = Recorder(run, source=f"log {port}", raw_capture=raw)
+            try:
+                rec = Recorder(run, source=f"log {port}", raw_capture=raw)
+            except RecordError as exc:
+                raise LoggerError(f"{exc} (in {run})") from None
             rec.reply_listeners.append(relay.broadcast)
             t0 = time.monotonic()
-            rec.feed(hs.pending, 0.0)
-            reason = _record(link, relay, rec, seqs, t0, duration, status, status_every, stop,
-                             host_time)
+            try:
+                rec.feed(hs.pending, 0.0)
+                reason = _record(link, relay, rec, seqs, t0, duration, status, status_every,
+                                 stop, host_time)
+            except RecordError as exc:
+                reason = f"write failed: {exc}"
             rec.sidecar["gaps"] = _gaps_json(link, rec)
-            rec.close(reason)
+            try:
+                rec.close(reason)
+            except RecordError as exc:
+                raise LoggerError(f"{exc}; run.json could not be finalised ({run})") from None
+            if rec.write_error is not None:
+                raise LoggerError(f"{rec.write_error}; recording stopped, the run is closed "
+                                  f"with what reached the disk ({run})")
             return _summary(rec, reason, time.monotonic() - t0, link)
     finally:
         relay.close()
@@ -249,4 +268,5 @@ def _gaps_json(link: Link, rec: Recorder) -> list[dict[str, Any]]:
 def _summary(rec: Recorder, reason: str, seconds: float, link: Link) -> LogSummary:
     st = rec.decoder.stats
     return LogSummary(rec.run, reason, seconds, rec.csv.rows, rec.telemetry_frames, rec.dropped,
-                      st.bad_frames, st.crc_errors, st.resyncs, len(link.gaps))
+                      st.bad_frames, st.crc_errors, st.resyncs, len(link.gaps),
+                      rec.invalid_messages)

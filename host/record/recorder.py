@@ -10,17 +10,20 @@ the same sidecar.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import json
 import os
 import platform
 import socket
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from legswing.host.record.checks import invalid_reason
 from legswing.host.record.status import Snapshot
 from legswing.host.run.columns import NAMES
 from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_json_atomic
@@ -30,6 +33,14 @@ from legswing.host.wire import codec as P
 from legswing.sim.reference.params import INTEGER_PARAMS, param_mapping
 
 SIDECAR_EVERY_S = 1.0
+# Space kept aside in the run folder from the start, freed when a write
+# fails, so that the last run.json (ended, counters) fits on a full disk.
+RESERVE_BYTES = 64 * 1024
+RESERVE_NAME = ".reserve"
+
+
+class RecordError(RuntimeError):
+    """A run file could not be written (disk full, I/O error): one line."""
 FORMAT = "legswing-run 1"
 
 ReplyListener = Callable[[P.Message], None]
@@ -58,14 +69,22 @@ class Recorder:
         self.run = run
         self.decoder = P.FrameDecoder()
         now = time.monotonic()
-        self.csv = TickCsv(run / CSV_NAME, NAMES, now=now)
-        self.raw = RawCapture(run / RAW_NAME, now=now) if raw_capture else None
+        self._reserve = run / RESERVE_NAME
+        try:
+            _make_reserve(self._reserve)
+            self.csv = TickCsv(run / CSV_NAME, NAMES, now=now)
+            self.raw = RawCapture(run / RAW_NAME, now=now) if raw_capture else None
+        except OSError as exc:
+            raise RecordError(_describe(exc)) from None
         self.status = Snapshot()
         self.reply_listeners: list[ReplyListener] = []
         self.telemetry_frames = 0
         self.dropped = 0  # telemetry frames missing (sequence gaps)
         self.seq_gaps = 0
         self.restarts = 0  # telemetry seq went backwards: the firmware rebooted
+        self.invalid_messages = 0  # intact frames whose fields failed the checks: skipped
+        self.repeated_snapshots = 0  # ParamAll replies equal to the last snapshot
+        self.last_invalid: str | None = None
         self._last_seq: int | None = None
         self._z0: float | None = None
         self._variant = 0
@@ -97,15 +116,32 @@ class Recorder:
 
     # ------------------------------------------------------------ input
     def feed(self, data: bytes, host_s: float | None) -> None:
+        """Record ``data``; RecordError if a run file cannot be written."""
+        with self._writing():
+            self._feed(data, host_s)
+
+    def _feed(self, data: bytes, host_s: float | None) -> None:
         if not data:
             return
         if self.raw is not None:
             self.raw.write(data)
         for msg in self.decoder.feed(data):
-            if isinstance(msg, P.Telemetry):
-                self._telemetry(msg, host_s)
-            else:
-                self._reply(msg)
+            reason = invalid_reason(msg)
+            if reason is not None:
+                self.invalid_messages += 1
+                self.last_invalid = reason
+                if isinstance(msg, P.Telemetry):
+                    self._last_seq = msg.seq  # received, so no sequence gap; its rows skipped
+                continue
+            try:
+                if isinstance(msg, P.Telemetry):
+                    self._telemetry(msg, host_s)
+                else:
+                    self._reply(msg)
+            except (ValueError, OverflowError, TypeError, KeyError, IndexError,
+                    ZeroDivisionError) as exc:  # a field the checks missed: never fatal
+                self.invalid_messages += 1
+                self.last_invalid = f"{type(msg).__name__}: {type(exc).__name__}: {exc}"
 
     def _telemetry(self, msg: P.Telemetry, host_s: float | None) -> None:
         self.telemetry_frames += 1
@@ -159,8 +195,15 @@ class Recorder:
             self.sidecar["config"] = _fields(msg)
         elif isinstance(msg, P.ParamAll):
             values = param_mapping(msg.values)
-            snap = {"row": self.csv.rows, "after_seq": self._last_seq, "values": values}
-            self.sidecar["param_snapshots"].append(snap)
+            # a snapshot records a change: the set already in force (the last
+            # snapshot and the logged set_param since) read again after a gap
+            # on a lossy link is counted, not stored
+            in_force = self.sidecar["params"]
+            if in_force is not None and _same(in_force, values):
+                self.repeated_snapshots += 1
+            else:
+                self.sidecar["param_snapshots"].append(
+                    {"row": self.csv.rows, "after_seq": self._last_seq, "values": values})
             self._set_in_force(dict(values))
         for listener in list(self.reply_listeners):
             listener(msg)
@@ -185,6 +228,9 @@ class Recorder:
             "payload_errors": st.payload_errors,
             "overflows": st.overflows,
             "resyncs": st.resyncs,
+            "invalid_messages": self.invalid_messages,
+            "repeated_param_snapshots": self.repeated_snapshots,
+            "last_invalid": self.last_invalid,
             "raw_bytes": self.raw.bytes if self.raw is not None else None,
         }
 
@@ -199,21 +245,70 @@ class Recorder:
         return s
 
     def write_sidecar(self) -> None:
-        self.sidecar["counters"] = self.counters()
-        write_json_atomic(self.run / SIDECAR_NAME, self.sidecar)
+        with self._writing():
+            self.sidecar["counters"] = self.counters()
+            write_json_atomic(self.run / SIDECAR_NAME, self.sidecar)
 
     def service(self, now: float) -> None:
         """Flush on schedule (every loop turn, data or not)."""
-        self.csv.service(now)
-        if self.raw is not None:
-            self.raw.service(now)
+        with self._writing():
+            self.csv.service(now)
+            if self.raw is not None:
+                self.raw.service(now)
         if now - self._last_sidecar >= SIDECAR_EVERY_S:
             self._last_sidecar = now
             self.write_sidecar()
 
     def close(self, reason: str) -> None:
-        self.csv.close()
-        if self.raw is not None:
-            self.raw.close()
+        """Close the files and write the final sidecar (``ended`` set).
+
+        After a failed write the reserve is freed first, so the final
+        sidecar, with counters of what the files really hold, still fits.
+        RecordError only if even that cannot be written (the old run.json
+        then stays, whole).
+        """
+        errors = []
+        for f in (self.csv, self.raw):
+            if f is None:
+                continue
+            try:
+                f.close()
+            except OSError as exc:
+                errors.append(exc)
+        with contextlib.suppress(OSError):
+            os.unlink(self._reserve)
         self.sidecar["ended"] = {"reason": reason, "at": time.time()}
         self.write_sidecar()
+        if errors and self.write_error is None:
+            self.write_error = _describe(errors[0])
+
+    write_error: str | None = None
+
+    @contextlib.contextmanager
+    def _writing(self) -> Iterator[None]:
+        try:
+            yield
+        except OSError as exc:
+            if self.write_error is None:
+                self.write_error = _describe(exc)
+            with contextlib.suppress(OSError):
+                os.unlink(self._reserve)  # room for the final sidecar
+            raise RecordError(self.write_error) from None
+
+
+def _describe(exc: OSError) -> str:
+    where = f"{exc.filename}: " if exc.filename else ""
+    return f"cannot write the run: {where}{exc.strerror or exc}"
+
+
+def _make_reserve(path: Path) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    try:
+        os.posix_fallocate(fd, 0, RESERVE_BYTES)
+    finally:
+        os.close(fd)
+
+
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Equal parameter sets, NaN-safe: compared as JSON text."""
+    return json.dumps(a, allow_nan=True) == json.dumps(b, allow_nan=True)

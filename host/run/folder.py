@@ -13,6 +13,8 @@ touched; every file inside is then opened with ``O_EXCL`` as well.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import os
 import time
@@ -56,21 +58,43 @@ def open_exclusive(path: Path) -> int:
     return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
 
 
+def write_all(fd: int, data: bytes) -> None:
+    """``os.write`` until every byte is written: a write may take only part."""
+    view = memoryview(data)
+    while view:
+        n = os.write(fd, view)
+        if n <= 0:  # not seen on a regular file; never loop forever
+            raise OSError(errno.EIO, "write wrote nothing")
+        view = view[n:]
+
+
 def write_json_atomic(path: Path, obj: Any) -> None:
     """Replace ``path`` by ``obj`` as JSON: write a temp file, fsync, rename.
 
     A reader (or a crash) sees the old file or the new one, never half of
-    one: rename within a directory is atomic on POSIX.
+    one: rename within a directory is atomic on POSIX. The whole text is
+    written (short writes looped), its length checked and fsynced before the
+    rename; on any error the temp file is removed, the old file stays, and
+    the OSError propagates.
     """
     tmp = path.with_name(path.name + ".tmp")
     data = json.dumps(obj, indent=2, sort_keys=False, allow_nan=True).encode() + b"\n"
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     try:
-        os.write(fd, data)
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            write_all(fd, data)
+            os.fsync(fd)
+            if os.fstat(fd).st_size != len(data):
+                raise OSError(errno.EIO, f"{tmp}: {os.fstat(fd).st_size} bytes on disk, "
+                              f"{len(data)} written")
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(path.parent)
 
 
 def read_sidecar(run: Path) -> dict[str, Any]:

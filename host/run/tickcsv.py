@@ -19,16 +19,18 @@ the CSV alone. Empty cells are "not on this tick": pandas and MATLAB's
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from legswing.host.run.folder import open_exclusive
+from legswing.host.run.folder import open_exclusive, write_all
 
 Cell = int | float | str | None
 
 FLUSH_S = 0.25
 FSYNC_S = 2.0
+_BUFFER_BYTES = 1 << 16  # flush early past this much pending data
 
 
 def format_cell(value: Cell) -> str:
@@ -43,34 +45,83 @@ class _SyncedFile:
     """A new file (never an existing one) flushed and fsynced on a schedule.
 
     The schedule bounds what a crash loses: at most ``flush_s`` of data for
-    a killed process, ``fsync_s`` for a power cut.
+    a killed process, ``fsync_s`` for a power cut. Data waits in whole
+    records (a CSV row, a read's bytes); a flush writes them with short
+    writes looped. If a write fails (ENOSPC, EIO) the file is cut back to
+    the end of the last whole record and the OSError propagates: the file
+    never ends in half a record, and ``records_on_disk`` counts exactly what
+    it holds.
     """
 
-    def __init__(self, path: Path, mode: str, *, flush_s: float, fsync_s: float,
-                 now: float) -> None:
+    def __init__(self, path: Path, *, flush_s: float, fsync_s: float, now: float) -> None:
         self.path = path
         self._flush_s = flush_s
         self._fsync_s = fsync_s
         self._last_flush = now
         self._last_fsync = now
-        newline = "" if "b" not in mode else None
-        self._file = os.fdopen(open_exclusive(path), mode, newline=newline, buffering=1 << 16)
+        self._fd = open_exclusive(path)
+        self._pending: list[tuple[bytes, int]] = []  # (bytes, records in them)
+        self._pending_bytes = 0
+        self._size = 0  # bytes of whole records in the file
+        self.records_on_disk = 0
+        self.failed: OSError | None = None
+
+    def _append(self, data: bytes, records: int) -> None:
+        if self.failed is None:
+            self._pending.append((data, records))
+            self._pending_bytes += len(data)
+            if self._pending_bytes >= _BUFFER_BYTES:
+                self.flush()
+
+    def flush(self) -> None:
+        if self.failed is not None or not self._pending:
+            return
+        chunks, self._pending = self._pending, []
+        self._pending_bytes = 0
+        for data, records in chunks:
+            try:
+                write_all(self._fd, data)
+            except OSError as exc:
+                exc.filename = exc.filename or str(self.path)
+                self.failed = exc
+                with contextlib.suppress(OSError):
+                    os.ftruncate(self._fd, self._size)  # no half-written record
+                raise
+            self._size += len(data)
+            self.records_on_disk += records
+
+    def sync(self) -> None:
+        self.flush()
+        if self.failed is None:
+            try:
+                os.fsync(self._fd)
+            except OSError as exc:  # EIO: the kernel could not write it back
+                exc.filename = exc.filename or str(self.path)
+                self.failed = exc
+                raise
 
     def service(self, now: float) -> None:
         """Flush and sync on schedule; call on every loop turn."""
         if now - self._last_flush >= self._flush_s:
-            self._file.flush()
             self._last_flush = now
+            self.flush()
         if now - self._last_fsync >= self._fsync_s:
-            os.fsync(self._file.fileno())
             self._last_fsync = now
+            self.sync()
 
     def close(self) -> None:
-        if self._file.closed:
+        """Flush, sync, close; the descriptor is closed even if that fails."""
+        if self._fd < 0:
             return
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        try:
+            if self.failed is None:
+                self.sync()
+            else:
+                with contextlib.suppress(OSError):
+                    os.fsync(self._fd)  # what is there is whole: keep it
+        finally:
+            os.close(self._fd)
+            self._fd = -1
 
 
 class TickCsv(_SyncedFile):
@@ -85,19 +136,22 @@ class TickCsv(_SyncedFile):
         fsync_s: float = FSYNC_S,
         now: float = 0.0,
     ) -> None:
-        super().__init__(path, "w", flush_s=flush_s, fsync_s=fsync_s, now=now)
+        super().__init__(path, flush_s=flush_s, fsync_s=fsync_s, now=now)
         self.columns = tuple(columns)
-        self.rows = 0
-        self._file.write(",".join(self.columns) + "\n")
-        self._file.flush()
+        self._append((",".join(self.columns) + "\n").encode(), 0)
+        self.flush()
+
+    @property
+    def rows(self) -> int:
+        """Rows in the file (whole rows only; pending ones once flushed)."""
+        return self.records_on_disk + sum(n for _, n in self._pending)
 
     def write_rows(self, rows: Iterable[Sequence[Cell]]) -> None:
         lines = []
         for row in rows:
             lines.append(",".join([format_cell(v) for v in row]))
         if lines:
-            self._file.write("\n".join(lines) + "\n")
-            self.rows += len(lines)
+            self._append(("\n".join(lines) + "\n").encode(), len(lines))
 
 
 class RawCapture(_SyncedFile):
@@ -105,9 +159,11 @@ class RawCapture(_SyncedFile):
 
     def __init__(self, path: Path, *, flush_s: float = FLUSH_S, fsync_s: float = FSYNC_S,
                  now: float = 0.0) -> None:
-        super().__init__(path, "wb", flush_s=flush_s, fsync_s=fsync_s, now=now)
-        self.bytes = 0
+        super().__init__(path, flush_s=flush_s, fsync_s=fsync_s, now=now)
+
+    @property
+    def bytes(self) -> int:
+        return self._size + sum(len(d) for d, _ in self._pending)
 
     def write(self, data: bytes) -> None:
-        self._file.write(data)
-        self.bytes += len(data)
+        self._append(bytes(data), 0)

@@ -364,7 +364,7 @@ def _stop_logger(logger: subprocess.Popen[str], slave: int) -> str:
     while _pending_input(slave) > 0 and time.monotonic() < deadline:
         time.sleep(0.02)  # let the logger read everything the firmware sent
     time.sleep(0.3)  # and write it
-    logger.send_signal(signal.SIGINT)
+    logger.send_signal(signal.SIGTERM)  # handled by the logger whatever it inherited
     try:
         out, err = logger.communicate(timeout=15.0)
     except subprocess.TimeoutExpired:
