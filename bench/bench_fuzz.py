@@ -1,10 +1,13 @@
-"""Fuzzing at scale: the firmware's command and frame parsers under ASan + UBSan.
+"""Fuzzing at scale: 10^6 inputs each, seeded.
 
-Builds firmware/test/test_fuzz with -fsanitize=address,undefined (as
-tests/test_firmware_native.py does at 2·10^5 inputs) and runs it at 10^6
-seeded inputs. A crash or sanitizer report ends the run non-zero.
+- the firmware's command and frame parsers under ASan + UBSan: builds
+  firmware/test/test_fuzz with -fsanitize=address,undefined (as
+  tests/test_firmware_native.py does at 2·10^5) and runs it; a crash or
+  sanitizer report ends the run non-zero;
+- the host's recorder and ``decode`` on mutated real captures with the CRC
+  fixed up (tests/host_fuzz.py; tests/test_host_fuzz.py runs 10^4).
 Prints ``name: value unit`` lines.
-Run: ``python bench/bench_fuzz.py [--inputs 1000000] [--seed 12345]``.
+Run: ``python bench/bench_fuzz.py [--inputs 1000000] [--seed 12345] [--only firmware|host]``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from tests.host_fuzz import fuzz_decode, fuzz_recorder, real_frames  # noqa: E402
 from tests.test_firmware_native import SANITIZE, _compile_all, _link_test  # noqa: E402
 
 
@@ -51,12 +55,34 @@ def firmware_fuzz(inputs: int, seed: int) -> None:
         raise SystemExit(1)
 
 
+def host_fuzz(inputs: int, seed: int) -> None:
+    frames = real_frames()
+    t0 = time.perf_counter()
+    c = fuzz_recorder(inputs, seed, frames)
+    fuzz_decode(max(20, inputs // 5000), seed, c, frames)
+    dt = time.perf_counter() - t0
+    line("host_fuzz_recorder_inputs", c.inputs, "inputs")
+    line("host_fuzz_reached_field_checks", c.reached_checks, "inputs")
+    line("host_fuzz_counted_invalid", c.invalid_counted, "frames")
+    line("host_fuzz_escaped_exceptions", c.escaped, "count")
+    line("host_fuzz_decode_captures", c.decode_captures, "captures")
+    line("host_fuzz_decode_escaped_exceptions", c.decode_escaped, "count")
+    line("host_fuzz_seconds", dt, "s")
+    if c.escaped or c.decode_escaped:
+        print(c.first_escape, file=sys.stderr)
+        raise SystemExit(1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--inputs", type=int, default=1_000_000)
     ap.add_argument("--seed", type=int, default=12345)
+    ap.add_argument("--only", choices=["firmware", "host"])
     args = ap.parse_args()
-    firmware_fuzz(args.inputs, args.seed)
+    if args.only != "host":
+        firmware_fuzz(args.inputs, args.seed)
+    if args.only != "firmware":
+        host_fuzz(args.inputs, args.seed)
 
 
 if __name__ == "__main__":
