@@ -57,10 +57,14 @@ def request(port: str, msg: P.Message, timeout: float = TIMEOUT_S,
     """Send ``msg`` and return the firmware's reply to it."""
     seq = _new_seq()
     frame = P.encode_frame(msg, seq=seq)
+    # A relay that is not provably this user's logger is never talked to;
+    # the command then goes to the port itself (free, since no logger of
+    # this user can run there), so an e-stop still reaches the device.
+    relay_problem = ""
     try:
         conn = control.connect(port)
     except control.RelaySecurityError as exc:
-        raise CommandError(str(exc)) from None
+        conn, relay_problem = None, f" ({exc})"
     if conn is not None:
         with conn:
             reply = _via_socket(conn, frame, seq, msg, timeout)
@@ -69,7 +73,7 @@ def request(port: str, msg: P.Message, timeout: float = TIMEOUT_S,
         try:
             ser = open_port(port, baudrate)
         except PortError as exc:
-            raise CommandError(str(exc)) from None
+            raise CommandError(f"{exc}{relay_problem}") from None
         try:
             reply = _via_port(ser, frame, seq, msg, timeout)
         finally:
