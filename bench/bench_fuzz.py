@@ -28,7 +28,8 @@ from tests.test_firmware_native import SANITIZE, _compile_all, _link_test  # noq
 
 
 def line(name: str, value: float, unit: str) -> None:
-    print(f"{name}: {value:.6g} {unit}", flush=True)
+    text = str(value) if isinstance(value, int) else f"{value:.6g}"
+    print(f"{name}: {text} {unit}", flush=True)
 
 
 def firmware_fuzz(inputs: int, seed: int) -> None:
