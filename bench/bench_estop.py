@@ -19,9 +19,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from legswing.host.wire import codec as P  # noqa: E402
-
 from legswing import _native  # noqa: E402
+from legswing.host.wire import codec as P  # noqa: E402
 
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
 GIVE_UP_TICKS = 20000

@@ -29,7 +29,7 @@ Params params_row(const double* values) {
   uint16_t index = 0;
 #define LEGSWING_BIND_SET_D(name) p.name = values[index];
 #define LEGSWING_BIND_SET_U8(name) p.name = static_cast<uint8_t>(values[index]);
-#define LEGSWING_BIND_SET(name, kind, dflt, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
+#define LEGSWING_BIND_SET(name, kind, dflt, lo, hi, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
   LEGSWING_PARAMS(LEGSWING_BIND_SET)
 #undef LEGSWING_BIND_SET
 #undef LEGSWING_BIND_SET_U8

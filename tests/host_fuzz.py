@@ -5,8 +5,9 @@ tests/host_device.py NativeDevice): handshake replies (Identity, Config,
 ParamAll) and telemetry. A mutation decodes one frame, changes its header or
 payload (a hostile double written over any 8 bytes, bit flips, a random
 byte, the type byte, a shorter or longer payload), recomputes the CRC and
-re-encodes it, so the frame passes COBS and CRC and reaches the field
-checks. An input is one mutated frame (sometimes with intact ones around
+re-encodes it, or sets one decoded field (a float to NaN/inf/huge, an
+integer to an edge value) and re-encodes the message, so the frame passes
+COBS and CRC and reaches the field checks. An input is one mutated frame (sometimes with intact ones around
 it) fed to a live Recorder, as the logger feeds it; an exception out of
 ``feed`` or ``close`` is an escape. Whole mutated captures also go through
 ``decode_raw``. Used by tests/test_host_fuzz.py (10^4, seeded) and
@@ -15,6 +16,7 @@ bench/bench_fuzz.py (10^6).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import random
@@ -29,7 +31,6 @@ from legswing.host.record.decode import decode_raw
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import RunFolderError, create_run_dir
 from legswing.host.wire import codec as P
-
 from tests.host_device import NativeDevice, capture
 
 HOSTILE = [math.nan, -math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -0.0, 0.0, 1.5,
@@ -78,8 +79,52 @@ def _has_cmds(enc: bytes) -> bool:
     return isinstance(m, P.Telemetry) and bool(m.cmds)
 
 
+def _hostile_field(obj: object, rng: random.Random) -> bool:
+    """Set one field of a decoded message (or of a struct in one of its lists)
+    to a hostile value of its kind; False if it has none."""
+    fields = [f.name for f in dataclasses.fields(obj) if f.name not in ("seq", "t_us")]
+    if not fields:
+        return False
+    lists = [n for n in fields if isinstance(getattr(obj, n), list) and getattr(obj, n)]
+    # the lists (logged commands, parameter values) feed the sidecar: favour them
+    name = rng.choice(lists) if lists and rng.random() < 0.5 else rng.choice(fields)
+    value = getattr(obj, name)
+    if isinstance(value, list) and value:
+        # the first entries of a ParamAll are the integer kinds: favour them too
+        i = rng.randrange(min(4, len(value))) if rng.random() < 0.3 else rng.randrange(len(value))
+        if dataclasses.is_dataclass(value[i]):
+            return _hostile_field(value[i], rng)
+        value[i] = rng.choice(HOSTILE) if isinstance(value[i], float) else rng.choice([0, 255])
+        return True
+    if isinstance(value, float):
+        setattr(obj, name, rng.choice(HOSTILE))
+    elif isinstance(value, int):
+        setattr(obj, name, rng.choice([0, 1, 2, 5, 7, 63, 64, 127, 255]))
+    else:
+        return False
+    return True
+
+
+def mutate_fields(enc: bytes, rng: random.Random) -> bytes | None:
+    """One frame with a field set to a hostile value, re-encoded (so CRC and
+    layout are right); None if the frame has no field to change."""
+    try:
+        msg = P.decode_frame(enc)
+    except ValueError:
+        return None
+    for _ in range(rng.randint(1, 3)):
+        if not _hostile_field(msg, rng):
+            return None
+    try:
+        return P.encode_frame(msg, seq=msg.seq, t_us=msg.t_us)
+    except (ValueError, struct.error):
+        return None
+
+
 def mutate(enc: bytes, rng: random.Random) -> bytes:
     """One frame, changed and re-sealed with a correct CRC (with its delimiter)."""
+    if rng.random() < 0.5 and (fielded := mutate_fields(enc, rng)) is not None:
+        return fielded
     raw = bytearray(P.cobs_decode(enc))[: -P.CRC_SIZE]
     payload_at = P.HEADER_SIZE
     for _ in range(rng.randint(1, 3)):

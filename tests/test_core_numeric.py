@@ -12,6 +12,8 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
+from legswing import _native
 from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import (
     PARAM_IDS,
@@ -21,8 +23,6 @@ from legswing.sim.reference.params import (
     set_param,
     validate,
 )
-
-from legswing import _native
 from tests.conftest import bits
 
 

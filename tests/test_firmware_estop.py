@@ -9,7 +9,6 @@ telemetry's rx_dropped, as are commands beyond the bounded queue.
 from __future__ import annotations
 
 from legswing.host.wire import codec as p
-
 from tests.test_firmware import make_rig
 
 RX_CAP = 4096  # bytes the device's USB link holds (SimHostLink::kRxCap)

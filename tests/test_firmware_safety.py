@@ -15,10 +15,10 @@ import math
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from legswing.host.wire import codec as p
-from legswing.sim.reference.params import PARAM_IDS, PARAM_TABLE
 
 from legswing import _native
+from legswing.host.wire import codec as p
+from legswing.sim.reference.params import PARAM_IDS, PARAM_TABLE
 
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
 STALE_MAX_TICKS = int(PARAM_TABLE[PARAM_IDS["stale_timeout"]].max * 1000)  # 500

@@ -16,7 +16,6 @@ from pathlib import Path
 from legswing.host.record.decode import decode_raw
 from legswing.host.run.read import read_run
 from legswing.host.wire import codec as P
-
 from tests.host_device import capture
 
 VARIANT = P.param_id("variant")

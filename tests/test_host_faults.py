@@ -18,11 +18,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from legswing.host.record.decode import decode_raw
 from legswing.host.run import folder
 from legswing.host.run.folder import RunFolderError, write_json_atomic
 from legswing.host.run.read import read_run
-
 from tests.host_device import capture
 from tests.test_host_pty import Rig
 

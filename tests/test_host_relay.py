@@ -19,6 +19,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+
 from legswing.host.device import relay
 from legswing.host.wire import codec as P
 
