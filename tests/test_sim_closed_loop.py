@@ -31,7 +31,9 @@ def test_event_loop_decisions_are_the_firmware_cores(variant: str) -> None:
                                     [e.z for e in trace.events])
     assert len(native) == len(trace.events) > 8
     for e, row in zip(trace.events, native, strict=True):
-        acted, adapted, pred_error, dz, u_cmd, u_applied, a1, b1, _c1, a2, b2, _c2, a3, b3, _c3 = row
+        (acted, adapted, pred_error, dz, u_cmd, u_applied, a1, b1, _c1, a2, b2, _c2, a3, b3, _c3,
+         numeric_fault) = row
+        assert not numeric_fault
         assert (e.acted, e.adapted, e.u_applied, e.u_cmd) == (acted, adapted, u_applied, u_cmd)
         assert _same(e.pred_error, pred_error) and _same(e.dz, dz)
         assert e.a == (a1, a2, a3) and e.b == (b1, b2, b3)
