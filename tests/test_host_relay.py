@@ -249,3 +249,32 @@ def test_an_estop_goes_ahead_of_queued_relay_traffic(private_base: Path) -> None
     finally:
         c.close()
         server.close()
+
+
+def test_an_estop_client_is_served_even_when_the_clients_are_capped(private_base: Path) -> None:
+    server = relay.RelayServer("/dev/ttyFAKE0")
+    hogs = []
+    try:
+        for _ in range(relay.MAX_CLIENTS):
+            c = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            c.connect(str(server.path))
+            hogs.append(c)
+            server.poll()
+        assert len(server._clients) == relay.MAX_CLIENTS
+        late = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        late.connect(str(server.path))
+        late.sendall(P.encode_frame(P.GetParam(id=1), seq=1))
+        time.sleep(0.05)
+        assert server.poll() == []  # turned away: the cap holds for ordinary commands
+        estop = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        hogs += [late, estop]
+        estop.connect(str(server.path))
+        estop.sendall(P.encode_frame(P.Estop(), seq=2))
+        time.sleep(0.05)
+        frames = server.poll()
+        assert len(frames) == 1 and relay.is_estop(frames[0])
+        assert len(server._clients) == relay.MAX_CLIENTS
+    finally:
+        for c in hogs:
+            c.close()
+        server.close()

@@ -126,12 +126,29 @@ class RelayServer:
                 if exc.errno in (errno.EMFILE, errno.ENFILE, errno.ENOBUFS, errno.ENOMEM):
                     return  # out of descriptors: serve who is connected, retry next turn
                 raise
-            if len(self._clients) >= MAX_CLIENTS or peer_uid(conn) != os.getuid():
+            if peer_uid(conn) != os.getuid():
                 self.refused += 1
                 conn.close()
                 continue
             conn.setblocking(False)
+            if len(self._clients) >= MAX_CLIENTS and not self._brings_estop(conn):
+                self.refused += 1
+                conn.close()
+                continue
+            if len(self._clients) >= MAX_CLIENTS:
+                # full, but this one carries an e-stop: it displaces the oldest
+                self.refused += 1
+                self._drop(self._clients[0][0])
             self._clients.append((conn, bytearray()))
+
+    def _brings_estop(self, conn: socket.socket) -> bool:
+        """Does a connection turned away for the cap carry an e-stop already?
+        (``legswing estop`` sends right after connecting.) Peeked, not read."""
+        try:
+            data = conn.recv(_MAX_CLIENT_BYTES, socket.MSG_PEEK)
+        except OSError:
+            return False
+        return any(is_estop(f + b"\x00") for f in data.split(b"\x00")[:-1])
 
     def poll(self) -> list[bytes]:
         """Accept clients; return the complete frames they sent (with delimiter),
