@@ -10,6 +10,7 @@ times of loss and recovery) so the run says where its data are missing.
 
 from __future__ import annotations
 
+import select
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -92,12 +93,26 @@ class Link:
         if self._port is None:
             return False
         try:
+            # into the OS's queue, no tcdrain: waiting for each command to
+            # leave would stall the logger behind a slow or flooded port
             self._port.write(data)
-            self._port.flush()
             return True
         except (serial.SerialException, OSError) as exc:
             self._lost(str(exc))
             return False
+
+    def writable(self, timeout: float = 0.0) -> bool:
+        """Has the port's output queue room (select)? True if it cannot tell."""
+        if self._port is None:
+            return False
+        try:
+            fd = self._port.fileno()
+        except (serial.SerialException, OSError, AttributeError, NotImplementedError):
+            return True  # a URL transport: its write does not block on a tty queue
+        try:
+            return bool(select.select([], [fd], [], timeout)[1])
+        except (OSError, ValueError):
+            return True
 
     def discard_output(self) -> None:
         """Drop bytes written but not yet sent to the device (tcflush TCOFLUSH)."""

@@ -115,6 +115,7 @@ class RelayServer:
         self._clients: list[tuple[socket.socket, bytearray]] = []
         self.forwarded = 0
         self.refused = 0  # connections turned away: another uid, or too many clients
+        self.dropped = 0  # frames the logger did not write: the port's queue was full
 
     def _accept(self) -> None:
         for _ in range(_ACCEPTS_PER_POLL):

@@ -33,6 +33,11 @@ from legswing.host.run.folder import create_run_dir, write_json_atomic
 from legswing.host.wire import codec as P
 
 HANDSHAKE_TIMEOUT_S = 3.0
+# A relay command is written only when the port's output queue has room: a
+# flood must not block the loop on a full port (the write timeout is 1 s,
+# after which the port counts as lost) while an e-stop waits behind it.
+# Dropped commands get no reply. An e-stop waits up to this long for room.
+ESTOP_WRITE_WAIT_S = 0.5
 _IDENTIFY_RETRY_S = 0.5
 
 
@@ -190,6 +195,8 @@ def log(
             except RecordError as exc:
                 reason = f"write failed: {exc}"
             rec.sidecar["gaps"] = _gaps_json(link, rec)
+            rec.sidecar["relay"] = {"forwarded": relay.forwarded, "refused": relay.refused,
+                                    "dropped_port_full": relay.dropped}
             try:
                 rec.close(reason)
             except RecordError as exc:
@@ -231,6 +238,11 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
                 # discarded (their clients time out), as the firmware does
                 link.discard_output()
             for frame in frames:
+                if is_estop(frame):
+                    link.writable(ESTOP_WRITE_WAIT_S)
+                elif not link.writable():
+                    relay.dropped += 1
+                    continue
                 link.write(frame)
             if len(link.gaps) != gaps_seen or (link.up and not was_up):
                 if len(link.gaps) > gaps_seen:

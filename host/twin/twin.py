@@ -69,6 +69,9 @@ REPLY_TIMEOUT_S = 5.0
 MAX_SIM_S_PER_SWING = 10.0
 
 
+# Bytes the device's USB link holds (bindings/firmware.cpp SimHostLink::kRxCap).
+_DEVICE_RX_BYTES = 4096
+
 class TwinError(RuntimeError):
     """The twin could not run; the message says why."""
 
@@ -239,9 +242,16 @@ class _Device:
             time.sleep(ahead)
 
     def free_run(self, ticks: int) -> None:
-        """Ticks without waiting for the host (its bytes still reach the firmware)."""
+        """Ticks without waiting for the host (its bytes still reach the firmware).
+
+        USB flow control: the pty is read only while the device's link has
+        room (the binding holds 4 KiB, as the Teensy does), so what the host
+        wrote and the device has not taken stays in the pty, where the logger
+        can still discard it (tcflush) ahead of an e-stop.
+        """
         for _ in range(ticks):
-            self.step(self._read_available())
+            room = _DEVICE_RX_BYTES if self.fw.rx_waiting() == 0 else 0
+            self.step(self._read_available(room))
 
     # -- the pty ----------------------------------------------------------
     def _write(self, data: bytes) -> None:
@@ -253,9 +263,11 @@ class _Device:
             except BlockingIOError:
                 select.select([], [self.master], [], 1.0)
 
-    def _read_available(self) -> bytes:
+    def _read_available(self, limit: int = 65536) -> bytes:
+        if limit <= 0:
+            return b""
         try:
-            data = os.read(self.master, 65536)
+            data = os.read(self.master, limit)
         except (BlockingIOError, OSError):
             return b""
         return data
