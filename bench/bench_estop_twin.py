@@ -13,6 +13,8 @@ Run: ``python bench/bench_estop_twin.py [--floods 0,1,4] [--repeats 3]``.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -26,6 +28,7 @@ from legswing.host.device import relay  # noqa: E402
 from legswing.host.twin import twin as T  # noqa: E402
 from legswing.host.wire import codec as P  # noqa: E402
 
+DEBUG = bool(os.environ.get("BENCH_DEBUG"))
 FLOOD_S = 20.0  # a flood client stops by itself after this long
 FLOOD_CODE = """
 import socket, sys, time
@@ -38,11 +41,12 @@ end = time.monotonic() + float(sys.argv[2])
 print("flooding", flush=True)
 while time.monotonic() < end:
     try:
-        conn.send(batch)
+        conn.send(batch)  # 50 frames (~700 B) a millisecond: above the device's intake
     except BlockingIOError:
-        time.sleep(0.0005)
+        pass
     except OSError:
         break
+    time.sleep(0.001)
     try:
         while conn.recv(65536):
             pass
@@ -93,13 +97,21 @@ def one_run(floods: int) -> float:
             for f in flooders:
                 f.kill()
                 f.wait()
-            logger.kill()
-            logger.wait()
+            logger.terminate()
+            try:
+                logger.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                logger.kill()
+                logger.wait()
+            if DEBUG:
+                for run in (Path(tmp) / "runs").glob("run-*/run.json"):
+                    sc = json.loads(run.read_text())
+                    print("debug:", sc.get("gaps"), sc.get("relay"), file=sys.stderr)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--floods", default="0,1,4", help="flood clients, comma-separated")
+    ap.add_argument("--floods", default="0,1,4,8", help="flood clients, comma-separated")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     worst = 0.0

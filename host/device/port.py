@@ -10,8 +10,9 @@ times of loss and recovery) so the run says where its data are missing.
 
 from __future__ import annotations
 
-import select
+import os
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,6 +55,11 @@ def _exclusive(url: str) -> bool | None:
     return None if "://" in url else True
 
 
+# The logger's output queue holds at most this much (one device tick's intake):
+# beyond it ordinary frames are dropped rather than stall the loop.
+OUT_QUEUE_BYTES = 4096
+
+
 @dataclass
 class Link:
     """A port that survives disconnection; ``read`` returns b"" while it is down."""
@@ -63,8 +69,14 @@ class Link:
     retry_s: float = RETRY_S
     gaps: list[Gap] = field(default_factory=list)
     reopens: int = 0
+    dropped_writes: int = 0  # frames not queued (queue full) or discarded by an e-stop
     _port: Any = None
     _next_try: float = 0.0
+    # Frames waiting to go out, whole; the one being written is _partial.
+    # The logger's own output queue: never blocks its loop, and an e-stop
+    # goes to its front.
+    _queue: deque[bytes] = field(default_factory=deque)
+    _partial: bytes = b""
 
     def open(self) -> None:
         self._port = open_port(self.url, self.baudrate)
@@ -88,31 +100,53 @@ class Link:
             self._lost(str(exc))
             return b""
 
-    def write(self, data: bytes) -> bool:
-        """Send ``data``; False (and a recorded gap) if the link is down."""
-        if self._port is None:
-            return False
-        try:
-            # into the OS's queue, no tcdrain: waiting for each command to
-            # leave would stall the logger behind a slow or flooded port
-            self._port.write(data)
-            return True
-        except (serial.SerialException, OSError) as exc:
-            self._lost(str(exc))
-            return False
+    def write(self, data: bytes, *, urgent: bool = False) -> bool:
+        """Queue one whole frame for the port and send what the port takes now.
 
-    def writable(self, timeout: float = 0.0) -> bool:
-        """Has the port's output queue room (select)? True if it cannot tell."""
+        Never blocks. False if the link is down or the queue already holds
+        OUT_QUEUE_BYTES (the frame is dropped, counted). ``urgent`` (an
+        e-stop): every frame still waiting is discarded and this one goes
+        next, right after the frame already half sent, if any, so no frame
+        on the wire is cut.
+        """
         if self._port is None:
             return False
-        try:
-            fd = self._port.fileno()
-        except (serial.SerialException, OSError, AttributeError, NotImplementedError):
-            return True  # a URL transport: its write does not block on a tty queue
-        try:
-            return bool(select.select([], [fd], [], timeout)[1])
-        except (OSError, ValueError):
-            return True
+        if urgent:
+            self.dropped_writes += len(self._queue)
+            self._queue.clear()
+        elif sum(len(f) for f in self._queue) >= OUT_QUEUE_BYTES:
+            self.dropped_writes += 1
+            return False
+        self._queue.append(bytes(data))
+        self.pump()
+        return self._port is not None
+
+    def pump(self) -> None:
+        """Write queued bytes as far as the port takes them without blocking."""
+        while self._port is not None and (self._partial or self._queue):
+            if not self._partial:
+                self._partial = self._queue.popleft()
+            try:
+                fd = self._port.fileno()
+            except (serial.SerialException, OSError, AttributeError, NotImplementedError):
+                fd = None
+            try:
+                if fd is None:  # a URL transport: its own (socket) write
+                    self._port.write(self._partial)
+                    n = len(self._partial)
+                else:
+                    n = os.write(fd, self._partial)
+            except BlockingIOError:
+                return
+            except (serial.SerialException, OSError) as exc:
+                self._lost(str(exc))
+                return
+            self._partial = self._partial[n:]
+
+    @property
+    def queued(self) -> int:
+        """Bytes waiting in the logger's own output queue."""
+        return len(self._partial) + sum(len(f) for f in self._queue)
 
     def discard_output(self) -> None:
         """Drop bytes written but not yet sent to the device (tcflush TCOFLUSH)."""
@@ -132,6 +166,8 @@ class Link:
             self._port = None
 
     def _lost(self, reason: str) -> None:
+        self._partial = b""
+        self._queue.clear()
         self.close()
         self.gaps.append(Gap(time.time(), reason))
         self._next_try = time.monotonic()

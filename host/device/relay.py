@@ -17,6 +17,7 @@ import os
 import socket
 import stat
 import struct
+import time
 from pathlib import Path
 
 from legswing.host.wire import codec as P
@@ -25,6 +26,8 @@ _BACKLOG = 4
 _MAX_CLIENT_BYTES = 4 * P.MAX_ENCODED_FRAME
 MAX_CLIENTS = 8  # command clients served at once; more are turned away
 _ACCEPTS_PER_POLL = 4 * MAX_CLIENTS  # bounded: a connection flood cannot stall the logger
+MAX_PROBATION = 4  # over-cap connections held a moment, in case one carries an e-stop
+PROBATION_S = 0.25
 _UCRED = struct.Struct("3i")  # struct ucred: pid, uid, gid
 FALLBACK_BASE = Path("/tmp")  # without $XDG_RUNTIME_DIR: FALLBACK_BASE/legswing-<uid>
 
@@ -116,6 +119,7 @@ class RelayServer:
         self.forwarded = 0
         self.refused = 0  # connections turned away: another uid, or too many clients
         self.dropped = 0  # frames the logger did not write: the port's queue was full
+        self._on_probation: list[tuple[socket.socket, float]] = []
 
     def _accept(self) -> None:
         for _ in range(_ACCEPTS_PER_POLL):
@@ -132,29 +136,36 @@ class RelayServer:
                 conn.close()
                 continue
             conn.setblocking(False)
-            if len(self._clients) >= MAX_CLIENTS and not self._brings_estop(conn):
+            if len(self._clients) < MAX_CLIENTS:
+                self._clients.append((conn, bytearray()))
+            elif len(self._on_probation) < MAX_PROBATION:
+                # full: kept a moment in case it carries an e-stop
+                self._on_probation.append((conn, time.monotonic() + PROBATION_S))
+            else:
                 self.refused += 1
                 conn.close()
-                continue
-            if len(self._clients) >= MAX_CLIENTS:
-                # full, but this one carries an e-stop: it displaces the oldest
-                self.refused += 1
-                self._drop(self._clients[0][0])
-            self._clients.append((conn, bytearray()))
 
-    def _brings_estop(self, conn: socket.socket) -> bool:
-        """Does a connection turned away for the cap carry an e-stop already?
-        (``legswing estop`` sends right after connecting.) Peeked, not read."""
-        try:
-            data = conn.recv(_MAX_CLIENT_BYTES, socket.MSG_PEEK)
-        except OSError:
-            return False
-        return any(is_estop(f + b"\x00") for f in data.split(b"\x00")[:-1])
+    def _review_probation(self) -> None:
+        """Over-cap connections: one that brings an e-stop displaces the oldest
+        client; the others are closed when their moment is over."""
+        now = time.monotonic()
+        keep = []
+        for conn, deadline in self._on_probation:
+            if _brings_estop(conn):
+                self._drop(self._clients[0][0])
+                self._clients.append((conn, bytearray()))
+            elif now >= deadline:
+                self.refused += 1
+                conn.close()
+            else:
+                keep.append((conn, deadline))
+        self._on_probation = keep
 
     def poll(self) -> list[bytes]:
         """Accept clients; return the complete frames they sent (with delimiter),
         e-stops first."""
         self._accept()
+        self._review_probation()
         frames: list[bytes] = []
         for conn, buf in list(self._clients):
             try:
@@ -192,7 +203,7 @@ class RelayServer:
         conn.close()
 
     def close(self) -> None:
-        for conn, _ in self._clients:
+        for conn, _ in self._clients + self._on_probation:
             conn.close()
         self._clients = []
         self._sock.close()
@@ -211,6 +222,15 @@ def _alive(path: Path) -> bool:
         return False
     finally:
         s.close()
+
+
+def _brings_estop(conn: socket.socket) -> bool:
+    """Has ``conn`` sent an e-stop already? Peeked, left for the normal read."""
+    try:
+        data = conn.recv(_MAX_CLIENT_BYTES, socket.MSG_PEEK)
+    except OSError:
+        return False
+    return any(is_estop(f + b"\x00") for f in data.split(b"\x00")[:-1])
 
 
 def is_estop(frame: bytes) -> bool:

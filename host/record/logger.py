@@ -33,11 +33,6 @@ from legswing.host.run.folder import create_run_dir, write_json_atomic
 from legswing.host.wire import codec as P
 
 HANDSHAKE_TIMEOUT_S = 3.0
-# A relay command is written only when the port's output queue has room: a
-# flood must not block the loop on a full port (the write timeout is 1 s,
-# after which the port counts as lost) while an e-stop waits behind it.
-# Dropped commands get no reply. An e-stop waits up to this long for room.
-ESTOP_WRITE_WAIT_S = 0.5
 _IDENTIFY_RETRY_S = 0.5
 
 
@@ -231,19 +226,18 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             data = link.read()
             now = time.monotonic()
             rec.feed(data, now - t0 if host_time else None)
-            frames = relay.poll()
-            if frames and is_estop(frames[0]):
+            link.pump()
+            for frame in relay.poll():
                 # an e-stop goes ahead of everything still queued for the
-                # device: commands written before it and not yet sent are
-                # discarded (their clients time out), as the firmware does
-                link.discard_output()
-            for frame in frames:
+                # device: commands queued before it and not yet sent are
+                # discarded (their clients time out), as the firmware does;
+                # the OS's own queue is flushed too where it can be (a tty)
                 if is_estop(frame):
-                    link.writable(ESTOP_WRITE_WAIT_S)
-                elif not link.writable():
+                    link.discard_output()
+                    # a leading 0x00 ends whatever the flush cut in half
+                    link.write(b"\x00" + frame, urgent=True)
+                elif not link.write(frame):
                     relay.dropped += 1
-                    continue
-                link.write(frame)
             if len(link.gaps) != gaps_seen or (link.up and not was_up):
                 if len(link.gaps) > gaps_seen:
                     for g in link.gaps[gaps_seen:]:
