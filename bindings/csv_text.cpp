@@ -16,74 +16,80 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace py = pybind11;
 
 namespace {
 
-// Append repr(x) to out.
-void append_repr(std::string& out, double x) {
+// Write repr(x) at p; returns the end. At most 25 characters.
+char* put_repr(char* p, double x) {
   if (x != x) {
-    out += "nan";
-    return;
+    std::memcpy(p, "nan", 3);
+    return p + 3;
   }
-  if (x == __builtin_inf()) {
-    out += "inf";
-    return;
-  }
-  if (x == -__builtin_inf()) {
-    out += "-inf";
-    return;
+  if (x == __builtin_inf() || x == -__builtin_inf()) {
+    if (x < 0) *p++ = '-';
+    std::memcpy(p, "inf", 3);
+    return p + 3;
   }
   char buf[40];
-  const auto res = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific);
-  const char* p = buf;
-  const char* end = res.ptr;
-  if (*p == '-') {
-    out += '-';
-    ++p;
+  const char* end = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific).ptr;
+  const char* q = buf;
+  if (*q == '-') {
+    *p++ = '-';
+    ++q;
   }
   // Mantissa digits (skip the point) up to 'e', then the exponent.
   char digits[24];
   int n = 0;
-  for (; p < end && *p != 'e'; ++p) {
-    if (*p != '.') digits[n++] = *p;
+  for (; q < end && *q != 'e'; ++q) {
+    if (*q != '.') digits[n++] = *q;
   }
   int exponent = 0;
-  std::from_chars(p + 1 + (p[1] == '+' ? 1 : 0), end, exponent);
+  std::from_chars(q + 1 + (q[1] == '+' ? 1 : 0), end, exponent);
   const int decpt = exponent + 1;
   if (decpt <= -4 || decpt > 16) {
-    out += digits[0];
+    *p++ = digits[0];
     if (n > 1) {
-      out += '.';
-      out.append(digits + 1, n - 1);
+      *p++ = '.';
+      std::memcpy(p, digits + 1, n - 1);
+      p += n - 1;
     }
-    out += 'e';
-    out += exponent < 0 ? '-' : '+';
+    *p++ = 'e';
+    *p++ = exponent < 0 ? '-' : '+';
     const int e = exponent < 0 ? -exponent : exponent;
-    if (e < 10) out += '0';
-    out += std::to_string(e);
-  } else if (decpt <= 0) {
-    out += "0.";
-    out.append(static_cast<size_t>(-decpt), '0');
-    out.append(digits, n);
-  } else if (decpt < n) {
-    out.append(digits, decpt);
-    out += '.';
-    out.append(digits + decpt, n - decpt);
-  } else {
-    out.append(digits, n);
-    out.append(static_cast<size_t>(decpt - n), '0');
-    out += ".0";
+    if (e < 10) *p++ = '0';
+    return std::to_chars(p, p + 4, e).ptr;
   }
+  if (decpt <= 0) {
+    *p++ = '0';
+    *p++ = '.';
+    for (int i = 0; i < -decpt; ++i) *p++ = '0';
+    std::memcpy(p, digits, n);
+    return p + n;
+  }
+  if (decpt < n) {
+    std::memcpy(p, digits, decpt);
+    p += decpt;
+    *p++ = '.';
+    std::memcpy(p, digits + decpt, n - decpt);
+    return p + (n - decpt);
+  }
+  std::memcpy(p, digits, n);
+  p += n;
+  for (int i = n; i < decpt; ++i) *p++ = '0';
+  *p++ = '.';
+  *p++ = '0';
+  return p;
 }
 
 template <typename T>
-void append_int(std::string& out, T v) {
-  char buf[24];
-  const auto res = std::to_chars(buf, buf + sizeof buf, v);
-  out.append(buf, res.ptr);
+char* put_int(char* p, T v) {
+  return std::to_chars(p, p + 24, v).ptr;
 }
 
 enum Kind { kF8, kI1, kU1, kU4, kI8 };
@@ -91,6 +97,11 @@ enum Kind { kF8, kI1, kU1, kU4, kI8 };
 struct Column {
   Kind kind;
   const void* data;
+  // The previous row's float and its text: most output columns (estimates,
+  // torques, z) hold one value for hundreds of ticks.
+  uint64_t last_bits;
+  int last_len;
+  char last_text[32];
 };
 
 Column column_of(const py::array& a, py::ssize_t n) {
@@ -98,12 +109,15 @@ Column column_of(const py::array& a, py::ssize_t n) {
   if (!(a.flags() & py::array::c_style)) throw std::invalid_argument("columns must be contiguous");
   const char code = a.dtype().kind();
   const py::ssize_t size = a.itemsize();
-  if (code == 'f' && size == 8) return {kF8, a.data()};
-  if (code == 'i' && size == 1) return {kI1, a.data()};
-  if (code == 'u' && size == 1) return {kU1, a.data()};
-  if (code == 'u' && size == 4) return {kU4, a.data()};
-  if (code == 'i' && size == 8) return {kI8, a.data()};
-  if (code == 'b' && size == 1) return {kU1, a.data()};
+  Column c = {kF8, a.data(), 0, -1, {}};
+  if (code == 'f' && size == 8) return c;
+  c.kind = (code == 'i' && size == 1)   ? kI1
+           : (code == 'u' && size == 1) ? kU1
+           : (code == 'u' && size == 4) ? kU4
+           : (code == 'i' && size == 8) ? kI8
+           : (code == 'b' && size == 1) ? kU1
+                                        : kF8;
+  if (c.kind != kF8) return c;
   throw std::invalid_argument("unsupported column dtype (f8, i1, u1, u4, i8, bool)");
 }
 
@@ -114,31 +128,152 @@ py::bytes format_rows(const std::vector<py::array>& arrays) {
   std::vector<Column> cols;
   cols.reserve(arrays.size());
   for (const auto& a : arrays) cols.push_back(column_of(a, n));
-  std::string out;
+  // 25 characters per float (repr's longest, "-2.2250738585072014e-308"),
+  // 20 per integer, one separator or newline each.
+  const size_t width = cols.size() * 26;
+  PyObject* bytes = PyBytes_FromStringAndSize(nullptr, static_cast<py::ssize_t>(n * width));
+  if (bytes == nullptr) throw py::error_already_set();
+  char* const start = PyBytes_AS_STRING(bytes);
+  size_t used = 0;
   {
-    py::gil_scoped_release release;
-    out.reserve(static_cast<size_t>(n) * cols.size() * 12);
+    py::gil_scoped_release release;  // the bytes object is not shared yet
+    char* p = start;
     for (py::ssize_t i = 0; i < n; ++i) {
       for (size_t k = 0; k < cols.size(); ++k) {
-        if (k) out += ',';
-        const Column& c = cols[k];
+        if (k) *p++ = ',';
+        Column& c = cols[k];
         switch (c.kind) {
-          case kF8: append_repr(out, static_cast<const double*>(c.data)[i]); break;
-          case kI1: append_int(out, static_cast<int>(static_cast<const int8_t*>(c.data)[i])); break;
-          case kU1: append_int(out, static_cast<unsigned>(static_cast<const uint8_t*>(c.data)[i])); break;
-          case kU4: append_int(out, static_cast<const uint32_t*>(c.data)[i]); break;
-          case kI8: append_int(out, static_cast<const int64_t*>(c.data)[i]); break;
+          case kF8: {
+            const double x = static_cast<const double*>(c.data)[i];
+            uint64_t bits;
+            std::memcpy(&bits, &x, sizeof bits);
+            if (c.last_len < 0 || bits != c.last_bits) {
+              c.last_len = static_cast<int>(put_repr(c.last_text, x) - c.last_text);
+              c.last_bits = bits;
+            }
+            std::memcpy(p, c.last_text, static_cast<size_t>(c.last_len));
+            p += c.last_len;
+            break;
+          }
+          case kI1: p = put_int(p, static_cast<int>(static_cast<const int8_t*>(c.data)[i])); break;
+          case kU1: p = put_int(p, static_cast<unsigned>(static_cast<const uint8_t*>(c.data)[i])); break;
+          case kU4: p = put_int(p, static_cast<const uint32_t*>(c.data)[i]); break;
+          case kI8: p = put_int(p, static_cast<const int64_t*>(c.data)[i]); break;
         }
       }
-      out += '\n';
+      *p++ = '\n';
+    }
+    used = static_cast<size_t>(p - start);
+  }
+  if (_PyBytes_Resize(&bytes, static_cast<py::ssize_t>(used)) != 0) throw py::error_already_set();
+  return py::reinterpret_steal<py::bytes>(bytes);
+}
+
+// A field the bulk parser accepts: [-]digits/point[e[+-]digits], whole.
+// Anything else (whitespace, '+', inf, nan, quotes, underscores) makes the
+// caller use Python's row parser, which decides exactly as it always did.
+bool plain_number(const char* b, const char* e) {
+  if (b == e) return false;
+  for (const char* p = b; p < e; ++p) {
+    const char c = *p;
+    if (!((c >= '0' && c <= '9') || c == '.' || c == '-' || c == '+' || c == 'e' || c == 'E')) return false;
+  }
+  return *b != '+';
+}
+
+bool parse_double(const char* b, const char* e, double* out) {
+  if (!plain_number(b, e)) return false;
+  const auto r = std::from_chars(b, e, *out, std::chars_format::general);
+  return r.ec == std::errc() && r.ptr == e;
+}
+
+// int(text) for 0 <= value < 2^63, digits only.
+bool parse_count(const char* b, const char* e, int64_t* out) {
+  if (b == e) return false;
+  for (const char* p = b; p < e; ++p) {
+    if (*p < '0' || *p > '9') return false;
+  }
+  const auto r = std::from_chars(b, e, *out);
+  return r.ec == std::errc() && r.ptr == e;
+}
+
+// Rows of "t_us,theta,omega[,fresh]"-style lines (any column order, ncols
+// fields each). Returns (t_us u4, theta f8, omega f8, fresh u1), or None when
+// any line is not plainly valid. Blank lines are skipped, as csv does.
+py::object parse_stream_rows(const py::bytes& data, int ncols, int t_col, int theta_col,
+                             int omega_col, int fresh_col) {
+  const std::string_view text(PyBytes_AS_STRING(data.ptr()),
+                              static_cast<size_t>(PyBytes_GET_SIZE(data.ptr())));
+  std::vector<uint32_t> t_us;
+  std::vector<double> theta, omega;
+  std::vector<uint8_t> fresh;
+  bool ok = true;
+  {
+    py::gil_scoped_release release;
+    const size_t guess = text.size() / 40 + 1;
+    t_us.reserve(guess); theta.reserve(guess); omega.reserve(guess); fresh.reserve(guess);
+    const char* p = text.data();
+    const char* const end = p + text.size();
+    std::vector<const char*> starts(static_cast<size_t>(ncols) + 1);
+    while (ok && p < end) {
+      const char* eol = static_cast<const char*>(std::memchr(p, '\n', static_cast<size_t>(end - p)));
+      if (eol == nullptr) eol = end;
+      const char* line_end = (eol > p && eol[-1] == '\r') ? eol - 1 : eol;
+      if (line_end == p) {  // blank line
+        p = eol + 1;
+        continue;
+      }
+      int field = 0;
+      starts[0] = p;
+      for (const char* q = p; q < line_end; ++q) {
+        if (*q == ',') {
+          if (++field >= ncols) break;
+          starts[static_cast<size_t>(field)] = q + 1;
+        }
+      }
+      if (field != ncols - 1) {
+        ok = false;
+        break;
+      }
+      starts[static_cast<size_t>(ncols)] = line_end + 1;
+      auto span = [&](int k) {
+        return std::pair<const char*, const char*>(starts[static_cast<size_t>(k)],
+                                                   starts[static_cast<size_t>(k) + 1] - 1);
+      };
+      int64_t t = 0, f = 1;
+      double th = 0.0, om = 0.0;
+      auto [tb, te] = span(t_col);
+      auto [hb, he] = span(theta_col);
+      auto [ob, oe] = span(omega_col);
+      ok = parse_count(tb, te, &t) && parse_double(hb, he, &th) && parse_double(ob, oe, &om);
+      if (ok && fresh_col >= 0) {
+        auto [fb, fe] = span(fresh_col);
+        ok = parse_count(fb, fe, &f) && (f == 0 || f == 1);
+      }
+      if (!ok) break;
+      t_us.push_back(static_cast<uint32_t>(static_cast<uint64_t>(t) & 0xFFFFFFFFu));
+      theta.push_back(th);
+      omega.push_back(om);
+      fresh.push_back(static_cast<uint8_t>(f));
+      p = eol + 1;
     }
   }
-  return py::bytes(out);
+  if (!ok) return py::none();
+  auto as_array = [](const auto& v) {
+    using T = typename std::decay_t<decltype(v)>::value_type;
+    py::array_t<T> a(static_cast<py::ssize_t>(v.size()));
+    if (!v.empty()) std::memcpy(a.mutable_data(), v.data(), v.size() * sizeof(T));
+    return a;
+  };
+  return py::make_tuple(as_array(t_us), as_array(theta), as_array(omega), as_array(fresh));
 }
 
 }  // namespace
 
 void bind_csv_text(py::module_& m) {
+  m.def("parse_stream_rows", &parse_stream_rows, py::arg("data"), py::arg("ncols"),
+        py::arg("t_col"), py::arg("theta_col"), py::arg("omega_col"), py::arg("fresh_col"),
+        "stream rows in bulk, or None when a row needs Python's parser");
   m.def("format_rows", &format_rows, py::arg("columns"),
         "CSV lines of equal-length numeric columns; floats exactly as Python's repr");
 }

@@ -30,7 +30,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 RTOL = 1e-10  # relative tolerance of every solve_ivp call
 ATOL = 1e-12  # absolute tolerance (rad, rad/s)
@@ -134,6 +133,10 @@ def integrate(
     a rising crossing at theta = 0 we look for a falling one only; that is
     also what stops solve_ivp from "finding" the crossing we start on.
     """
+    # Imported here: the twin, the logger and the CLI import this module for
+    # Pendulum alone and should not pay for scipy (~0.4 s).
+    from scipy.integrate import solve_ivp
+
     events = [_crossing_event(crossing)] if crossing != 0 else None
     sol = solve_ivp(
         plant.rhs(torque),
