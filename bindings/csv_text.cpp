@@ -268,9 +268,102 @@ py::object parse_stream_rows(const py::bytes& data, int ncols, int t_col, int th
   return py::make_tuple(as_array(t_us), as_array(theta), as_array(omega), as_array(fresh));
 }
 
+// A run's tick CSV (host/run/read.py): per column 'f' (float) or 'i'
+// (integer); an empty cell is "not reported". Returns [(values, present)]
+// per column (f8 or i8, and u1), or None when a cell needs Python's parser.
+// Floats: plain numbers, or repr's own "nan", "inf", "-inf".
+py::object parse_columns(const py::bytes& data, const std::string& kinds) {
+  const std::string_view text(PyBytes_AS_STRING(data.ptr()),
+                              static_cast<size_t>(PyBytes_GET_SIZE(data.ptr())));
+  const size_t ncols = kinds.size();
+  if (ncols == 0) return py::none();
+  std::vector<std::vector<double>> fcol(ncols);
+  std::vector<std::vector<int64_t>> icol(ncols);
+  std::vector<std::vector<uint8_t>> present(ncols);
+  bool ok = true;
+  {
+    py::gil_scoped_release release;
+    const size_t guess = text.size() / (ncols * 8) + 1;
+    for (size_t k = 0; k < ncols; ++k) {
+      if (kinds[k] == 'f') fcol[k].reserve(guess); else icol[k].reserve(guess);
+      present[k].reserve(guess);
+    }
+    const char* p = text.data();
+    const char* const end = p + text.size();
+    while (ok && p < end) {
+      const char* eol = static_cast<const char*>(std::memchr(p, '\n', static_cast<size_t>(end - p)));
+      if (eol == nullptr) eol = end;
+      const char* line_end = (eol > p && eol[-1] == '\r') ? eol - 1 : eol;
+      if (line_end == p) {  // csv skips blank lines
+        p = eol + 1;
+        continue;
+      }
+      const char* b = p;
+      for (size_t k = 0; k < ncols && ok; ++k) {
+        const char* e = static_cast<const char*>(std::memchr(b, ',', static_cast<size_t>(line_end - b)));
+        if (e == nullptr) e = line_end;
+        if ((k + 1 < ncols) != (e < line_end)) {
+          ok = false;  // too few or too many fields
+          break;
+        }
+        const bool has = e > b;
+        present[k].push_back(has ? 1 : 0);
+        if (kinds[k] == 'f') {
+          double v = 0.0;
+          const size_t len = static_cast<size_t>(e - b);
+          if (!has) {
+          } else if (len == 3 && std::memcmp(b, "nan", 3) == 0) {
+            v = __builtin_nan("");
+          } else if (len == 3 && std::memcmp(b, "inf", 3) == 0) {
+            v = __builtin_inf();
+          } else if (len == 4 && std::memcmp(b, "-inf", 4) == 0) {
+            v = -__builtin_inf();
+          } else {
+            ok = parse_double(b, e, &v);
+          }
+          fcol[k].push_back(v);
+        } else {
+          int64_t v = 0;
+          if (has) {
+            const char* digits = (*b == '-') ? b + 1 : b;
+            ok = digits < e;
+            for (const char* q = digits; ok && q < e; ++q) ok = *q >= '0' && *q <= '9';
+            if (ok) {
+              const auto r = std::from_chars(b, e, v);
+              ok = r.ec == std::errc() && r.ptr == e;
+            }
+          }
+          icol[k].push_back(v);
+        }
+        b = e + 1;
+      }
+      p = eol + 1;
+    }
+  }
+  if (!ok) return py::none();
+  py::list out;
+  for (size_t k = 0; k < ncols; ++k) {
+    const size_t n = present[k].size();
+    py::array_t<uint8_t> mask(static_cast<py::ssize_t>(n));
+    if (n) std::memcpy(mask.mutable_data(), present[k].data(), n);
+    if (kinds[k] == 'f') {
+      py::array_t<double> v(static_cast<py::ssize_t>(n));
+      if (n) std::memcpy(v.mutable_data(), fcol[k].data(), n * sizeof(double));
+      out.append(py::make_tuple(v, mask));
+    } else {
+      py::array_t<int64_t> v(static_cast<py::ssize_t>(n));
+      if (n) std::memcpy(v.mutable_data(), icol[k].data(), n * sizeof(int64_t));
+      out.append(py::make_tuple(v, mask));
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 void bind_csv_text(py::module_& m) {
+  m.def("parse_columns", &parse_columns, py::arg("data"), py::arg("kinds"),
+        "a tick CSV's columns in bulk, or None when a cell needs Python's parser");
   m.def("parse_stream_rows", &parse_stream_rows, py::arg("data"), py::arg("ncols"),
         py::arg("t_col"), py::arg("theta_col"), py::arg("omega_col"), py::arg("fresh_col"),
         "stream rows in bulk, or None when a row needs Python's parser");

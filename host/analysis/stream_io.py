@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import IO
 
 import numpy as np
+
 from legswing.sim.synthetic import Stream
 
 CHUNK_TICKS = 1 << 16  # output rows per chunk: ~30 MB of columns and text at most

@@ -203,9 +203,14 @@ def _float(v: Value) -> float:
     return float(v) if v is not None else 0.0
 
 
-def verify_run(path: Path) -> VerifyResult:
-    """Replay ``path`` and return what matched; ``mismatch`` is the first difference."""
-    run = read_run(path)
+def verify_run(path: Path, run: Run | None = None) -> VerifyResult:
+    """Replay ``path`` and return what matched; ``mismatch`` is the first difference.
+
+    ``run``: the run already read from ``path`` (the twin reads it once for
+    its summary, this and the plot).
+    """
+    if run is None:
+        run = read_run(path)
     cols = run.columns
     res = VerifyResult(path, rows=run.rows)
     need = ("seq", "tick", "t_us", "theta", "omega", "fresh", "hw_faults",
@@ -218,7 +223,9 @@ def verify_run(path: Path) -> VerifyResult:
     snap_i = 0
     rp = _Replayer(res)
     prev_seq: int | None = None
-    present = [(c, name, idx) for c, name, idx in _OUT_FIELDS if c in cols]
+    # (column cells, CSV name, Output field, index, decision-only) per logged field
+    present = [(cols[c], c, name, idx, c in _DECISION_ONLY) for c, name, idx in _OUT_FIELDS
+               if c in cols]
     for r in range(run.rows):
         while snap_i < len(snaps) and snaps[snap_i][0] <= r:
             if rp.state is None:  # a known state carries its own exact parameters
@@ -252,12 +259,18 @@ def verify_run(path: Path) -> VerifyResult:
         decision = out.event != 0 or out.acted or out.adapted
         if decision:
             res.decisions += 1
-        for c, name, idx in present:
-            logged = cols[c][r]
-            if logged is None or (c in _DECISION_ONLY and not decision):
+        for cells, c, name, idx, decision_only in present:
+            logged = cells[r]
+            if logged is None or (decision_only and not decision):
+                continue
+            v = getattr(out, name)
+            ref = v[idx] if idx is not None else v
+            res.compared_values += 1
+            # Equal non-zero numbers have equal bits; zeros (the sign) and
+            # everything unequal (NaN) take the exact comparison.
+            if logged == ref and logged != 0:
                 continue
             ref = _reference_value(out, name, idx)
-            res.compared_values += 1
             if not _same(logged, ref):
                 res.mismatch = Mismatch(r, seq, tick, t_us, c, logged, ref)
                 return res

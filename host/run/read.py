@@ -2,7 +2,11 @@
 
 ``verify`` needs every float bit for bit, so cells are parsed with
 ``float()`` / ``int()`` (the inverse of the writer's ``repr``), and an empty
-cell stays ``None`` ("not reported on this tick").
+cell stays ``None`` ("not reported on this tick"). The whole file goes
+through ``legswing._native.parse_columns`` (std::from_chars: correctly
+rounded, like ``float()``) when every cell is a plain number, ``nan``,
+``inf`` or empty; otherwise the row-by-row parser below decides, with its
+messages.
 """
 
 from __future__ import annotations
@@ -63,6 +67,9 @@ def read_run(path: Path) -> Run:
     unknown = [h for h in header if h not in COLUMN_KINDS]
     if unknown:
         raise RunFolderError(f"{csv_path}: unknown column(s) {', '.join(unknown)}")
+    bulk = _parse_bulk(text, header)
+    if bulk is not None:
+        return Run(path, sidecar, dict(zip(header, bulk, strict=True)))
     parsers = [_parser(COLUMN_KINDS[h]) for h in header]
     cols: list[list[Value]] = [[] for _ in header]
     for line, row in enumerate(reader, start=2):
@@ -76,3 +83,26 @@ def read_run(path: Path) -> Run:
         for col, v in zip(cols, values, strict=True):
             col.append(v)
     return Run(path, sidecar, dict(zip(header, cols, strict=True)))
+
+
+def _parse_bulk(text: str, header: list[str]) -> list[list[Value]] | None:
+    """Every column as Python values, or None if a cell needs the row parser."""
+    from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
+    start = text.find("\n") + 1
+    if start == 0 or "\r" in text[: start]:
+        return None
+    kinds = "".join("f" if COLUMN_KINDS[h] == "f" else "i" for h in header)
+    parsed = _native.parse_columns(text[start:].encode(), kinds)
+    if parsed is None:
+        return None
+    cols: list[list[Value]] = []
+    for values, present in parsed:
+        if present.all():
+            cols.append(values.tolist())
+            continue
+        boxed = np.empty(len(values), dtype=object)  # None where the cell was empty
+        have = present != 0
+        boxed[have] = values[have].tolist()
+        cols.append(boxed.tolist())
+    return cols

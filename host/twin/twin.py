@@ -31,7 +31,7 @@ import tempfile
 import termios
 import time
 import tty
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
@@ -45,7 +45,7 @@ from legswing.host.wire import codec as P
 from legswing.sim.imu import ImuConfig, ImuModel
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum
-from legswing.sim.plant import RigConfig, TickPlant
+from legswing.sim.plant import TICK_S, RigConfig
 from legswing.sim.reference.params import (
     VARIANT_NAMES,
     Params,
@@ -67,6 +67,7 @@ STOP_TAIL_TICKS = 100
 HOST_QUIET_S = 0.3  # no host frame for this long: the host's handshake is over
 REPLY_TIMEOUT_S = 5.0
 MAX_SIM_S_PER_SWING = 10.0
+SUBSTEPS = 10  # RK4 steps per 1 ms tick, as sim.plant.TickPlant
 
 
 # Bytes the device's USB link holds (bindings/firmware.cpp SimHostLink::kRxCap).
@@ -118,11 +119,18 @@ class TwinResult:
     verify_text: str
     figures: list[Path]
     sim_seconds: float
-    wall_seconds: float
+    wall_seconds: float  # the whole run: logger start to the figures written
+    loop_seconds: float = 0.0  # the tick loop alone (IMU, firmware, plant, pty writes)
 
     @property
     def real_time_factor(self) -> float:
+        """Simulated per wall second over the whole run."""
         return self.sim_seconds / self.wall_seconds if self.wall_seconds > 0 else math.inf
+
+    @property
+    def loop_real_time_factor(self) -> float:
+        """Simulated per second of the tick loop's own time."""
+        return self.sim_seconds / self.loop_seconds if self.loop_seconds > 0 else math.inf
 
 
 def build_setup(opts: TwinOptions) -> TwinSetup:
@@ -187,7 +195,11 @@ class _Device:
         cfg = self.fw.config()
         self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
         self.one_way = setup.one_way
-        self.plant = TickPlant(setup.pendulum, *setup.initial)
+        # The plant in C++ (legswing_plant: TickPlant's RK4 with the libm-free
+        # sine), one call per tick; verify does not depend on the plant's bits.
+        pend = setup.pendulum
+        self.plant = _native.TickPlant(pend.inertia, pend.gravity_moment, pend.damping,
+                                       pend.stiffness, *setup.initial, TICK_S, SUBSTEPS)
         self.imu = ImuModel(setup.imu)
         self.master = master
         self.realtime = realtime
@@ -198,6 +210,7 @@ class _Device:
         # watching the stream would count them, not from its memory.
         self.telemetry = P.FrameDecoder()
         self.rising_events = 0
+        self.loop_seconds = 0.0  # time spent in free_run's ticks
         self._pace_origin: tuple[float, int] | None = None
 
     # -- time -------------------------------------------------------------
@@ -249,9 +262,11 @@ class _Device:
         wrote and the device has not taken stays in the pty, where the logger
         can still discard it (tcflush) ahead of an e-stop.
         """
+        t0 = time.perf_counter()
         for _ in range(ticks):
             room = _DEVICE_RX_BYTES if self.fw.rx_waiting() == 0 else 0
             self.step(self._read_available(room))
+        self.loop_seconds += time.perf_counter() - t0
 
     # -- the pty ----------------------------------------------------------
     def _write(self, data: bytes) -> None:
@@ -416,6 +431,15 @@ def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> Tw
     realtime = opts.speed == "realtime"
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.monotonic()
+    plotter = _Plotter()  # forked before the pty opens: it holds none of its ends
+    try:
+        return _run_trial(opts, out, progress, setup, realtime, wall0, plotter)
+    finally:
+        plotter.close()
+
+
+def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: TwinSetup,
+               realtime: bool, wall0: float, plotter: _Plotter) -> TwinResult:
     with _pty() as (master, slave, port), tempfile.TemporaryDirectory(prefix="legswing-twin-") as tmp:
         run_file = Path(tmp) / "run.json"
         logger = _start_logger(port, out, realtime, run_file)
@@ -455,24 +479,27 @@ def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> Tw
                 logger.kill()
                 logger.wait()
             raise
-    wall = time.monotonic() - wall0
-    result = _summarise(run, dev, wall)
+    result = _summarise(run, dev, plotter)
+    # The real-time factor over the whole run: recording, verify and plots too.
+    result = dataclasses.replace(result, wall_seconds=time.monotonic() - wall0,
+                                 loop_seconds=dev.loop_seconds)
     _write_twin_json(run, opts, setup, result)
     return result
 
 
-def _summarise(run: Path, dev: _Device, wall: float) -> TwinResult:
-    from legswing.host.analysis.plot import plot_runs, swings_of
+def _summarise(run: Path, dev: _Device, plotter: _Plotter) -> TwinResult:
+    from legswing.host.analysis.swings import swings_of
     from legswing.host.analysis.verify import verify_run
     from legswing.host.run.read import read_run
 
-    r = read_run(run)
+    figures_done = plotter.draw(run)  # reads and draws in its own process
+    r = read_run(run)  # read once here: the summary and verify share it
     sw = swings_of(r)
     errors = sw.error_up[1 - sw.first_swing:]  # swing 1, 2, ...: without the start (swing 0)
     settle = {pct: _settle_index(errors, pct) for pct in SETTLE_PCT}
     counters = r.sidecar.get("counters", {})
-    v = verify_run(run)
-    figures = plot_runs([run])
+    v = verify_run(run, r)
+    figures = figures_done()
     return TwinResult(
         run=run,
         swings=len(errors),
@@ -488,8 +515,75 @@ def _summarise(run: Path, dev: _Device, wall: float) -> TwinResult:
                      if v.ok else (v.mismatch.describe() if v.mismatch else "; ".join(v.notes))),
         figures=figures,
         sim_seconds=dev.sim_seconds,
-        wall_seconds=wall,
+        wall_seconds=0.0,  # set by run_twin once everything is done
     )
+
+
+class _Plotter:
+    """Fig. 7-8 drawn by a forked process, forked before the pty opens (so it
+    holds none of its ends); given the run folder at the end, it reads the run
+    and draws while verify runs here, on the other core. Waits are on the
+    pipe (no polling). Without fork it draws in-process."""
+
+    def __init__(self) -> None:
+        import multiprocessing as mp
+
+        self._child: Any = None
+        try:
+            ctx = mp.get_context("fork")
+        except ValueError:
+            return
+        self._recv, send = ctx.Pipe(duplex=False)
+        child_end, self._to_child = ctx.Pipe(duplex=False)  # (receive, send) ends
+        self._child = ctx.Process(target=_plot_child, args=(child_end, send), daemon=True)
+        self._child.start()
+        send.close()
+        child_end.close()
+
+    def draw(self, run: Path) -> Callable[[], list[Path]]:
+        """Start drawing ``run``; the returned call waits for the PNG paths."""
+        if self._child is None:
+            from legswing.host.analysis.plot import plot_runs
+
+            figures = plot_runs([run])
+            return lambda: figures
+        self._to_child.send(str(run))
+
+        def wait() -> list[Path]:
+            try:
+                kind, payload = self._recv.recv()
+            except EOFError:
+                kind, payload = "error", "the plotting process ended without a result"
+            self.close()
+            if kind != "ok":
+                from legswing.host.analysis.swings import PlotError
+
+                raise PlotError(payload)
+            return [Path(p) for p in payload]
+
+        return wait
+
+    def close(self) -> None:
+        if self._child is not None:
+            self._to_child.close()  # the child sees EOF and ends
+            self._recv.close()
+            self._child.join()
+            self._child = None
+
+
+def _plot_child(orders: Any, results: Any) -> None:
+    try:
+        run = Path(orders.recv())
+    except EOFError:  # the trial failed: nothing to draw
+        return
+    try:
+        # matplotlib only now: imported beside the trial it slowed the tick
+        # loop and the logger more than it saved (2 cores, measured).
+        from legswing.host.analysis.plot import plot_runs
+
+        results.send(("ok", [str(p) for p in plot_runs([run])]))
+    except Exception as exc:  # reported to the parent, which raises it
+        results.send(("error", str(exc)))
 
 
 def _settle_index(errors: np.ndarray, pct: float) -> int | None:
@@ -541,7 +635,8 @@ def format_result(res: TwinResult) -> str:
         f"damaged: {res.damaged}",
         f"verify: {'passed' if res.verify_ok else 'FAILED'} ({res.verify_text})",
         f"simulated {res.sim_seconds:.1f} s in {res.wall_seconds:.1f} s wall "
-        f"(real-time factor {res.real_time_factor:.1f})",
+        f"(real-time factor {res.real_time_factor:.1f} over the whole run; "
+        f"the tick loop alone {res.loop_real_time_factor:.1f})",
         "figures: " + ", ".join(str(p) for p in res.figures),
     ]
     return "\n".join(lines)

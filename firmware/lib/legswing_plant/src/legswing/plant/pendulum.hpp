@@ -51,6 +51,15 @@ inline PlantState rk4_step(const Pendulum& p, const PlantState& x, double torque
           om + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)};
 }
 
+// One control tick of length dt (s) under a held torque: `substeps` RK4
+// steps of dt / substeps (sim/plant.py's TickPlant.step, with det_sin).
+inline PlantState tick_step(const Pendulum& p, PlantState x, double torque, double dt,
+                            int substeps) {
+  const double h = dt / static_cast<double>(substeps);
+  for (int i = 0; i < substeps; ++i) x = rk4_step(p, x, torque, h);
+  return x;
+}
+
 // Taylor series of the solution about a point, to order kTaylorOrder: the
 // "better than RK4" integrator of the sweep. The coefficients come from the
 // recurrences of eq. (5) with s = sin(theta), q = cos(theta) carried along
