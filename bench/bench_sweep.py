@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from legswing.sim.reference.params import default_params
 from legswing.sim.sweep_grid import SweepSpec, SweepTable, box_draws, box_grid
 from legswing.sim.sweep_output import format_summary, monte_carlo_figure, write_table

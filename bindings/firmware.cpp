@@ -366,9 +366,6 @@ class FirmwareSim {
 
   void odrive_clear() { sim_odrive_.clear(); }
   uint8_t mode() const { return app_.state().mode; }
-  // The last tick's crossing (0, +1, -1): what a per-tick loop needs,
-  // without output()'s dict.
-  int event() const { return app_.output().event; }
   uint32_t errors() const { return app_.state().errors; }
   py::dict config() const { return config_dict(config_); }
   bool config_ok() const { return app_.config_ok(); }
@@ -436,7 +433,6 @@ void bind_firmware(py::module_& m) {
       .def("take_uart", &FirmwareSim::take_uart)
       .def("odrive_clear", &FirmwareSim::odrive_clear)
       .def_property_readonly("mode", &FirmwareSim::mode)
-      .def_property_readonly("event", &FirmwareSim::event)
       .def_property_readonly("errors", &FirmwareSim::errors)
       .def_property_readonly("config_ok", &FirmwareSim::config_ok)
       .def("config", &FirmwareSim::config);

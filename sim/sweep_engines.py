@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from legswing.sim.event_loop import run_event_loop, start_omega
 from legswing.sim.linearize import energy_params, horizon_s
 from legswing.sim.pendulum import Pendulum

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from legswing.sim.linearize import PAPER_BOX
 from legswing.sim.reference.params import VARIANT_NAMES, Params
 

@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from legswing.sim.sweep_grid import SweepTable
 
 FORMATS = ("csv", "parquet")

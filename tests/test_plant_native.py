@@ -6,9 +6,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from legswing.sim.pendulum import Pendulum
 
 from legswing import _native
+from legswing.sim.pendulum import Pendulum
 
 
 def _ulps(a: np.ndarray, b: np.ndarray) -> float:

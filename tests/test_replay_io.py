@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from legswing.host.analysis.replay import (
     ReplayInputError,
     read_stream,

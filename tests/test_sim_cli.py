@@ -10,7 +10,6 @@ import pytest
 from legswing.host.cli.main import main
 from legswing.sim.reproduce import default_config, reproduce
 from legswing.sim.sweep import SweepConfig, grid, run_sweep
-
 from tests.conftest import IN_CI
 
 VARIANTS = ("1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad")

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from legswing.sim.reference.params import default_params
 from legswing.sim.sweep_grid import SweepSpec, box_draws
 from legswing.sim.sweep_run import run_sweep_spec
-
 from tests.conftest import IN_CI
 
 if not IN_CI:

@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from legswing.sim.metrics import settle_period
 from legswing.sim.reference.params import default_params
 from legswing.sim.sweep_grid import Law, Plants, SweepSpec, box_draws, box_grid, settle_periods
