@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import struct
 from dataclasses import dataclass, field
+from math import copysign
 from pathlib import Path
 
 from legswing.host.run.read import Run, Value, read_run
@@ -266,10 +267,15 @@ def verify_run(path: Path, run: Run | None = None) -> VerifyResult:
             v = getattr(out, name)
             ref = v[idx] if idx is not None else v
             res.compared_values += 1
-            # Equal non-zero numbers have equal bits; zeros (the sign) and
-            # everything unequal (NaN) take the exact comparison.
-            if logged == ref and logged != 0:
-                continue
+            # Equal non-zero numbers have equal bits, equal integers are equal;
+            # a float zero needs its sign compared; everything unequal (NaN
+            # included) takes the exact comparison below.
+            if logged == ref:
+                if logged != 0 or (type(logged) is not float and type(ref) is not float):
+                    continue
+                if (type(logged) is float and type(ref) is float
+                        and copysign(1.0, logged) == copysign(1.0, ref)):
+                    continue
             ref = _reference_value(out, name, idx)
             if not _same(logged, ref):
                 res.mismatch = Mismatch(r, seq, tick, t_us, c, logged, ref)
