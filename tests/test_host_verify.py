@@ -117,3 +117,24 @@ def test_a_start_the_firmware_refuses_before_the_core_is_not_a_mismatch(tmp_path
     assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""
     assert any("refused by the firmware" in n for n in res.notes)
     assert res.ok
+
+
+def test_a_zero_logged_with_the_wrong_sign_is_a_difference(tmp_path: Path) -> None:
+    """0.0 == -0.0 in Python, but not in bits: verify must tell them apart."""
+    stream, _ = capture(200, commands=SESSION)
+    run = record(stream, tmp_path)
+    path = run / CSV_NAME
+    lines = path.read_text().splitlines()
+    col = lines[0].split(",").index("u_applied")
+    for i, line in enumerate(lines[1:], start=1):
+        cells = line.split(",")
+        if cells[col] == "0.0":
+            cells[col] = "-0.0"
+            lines[i] = ",".join(cells)
+            break
+    else:
+        raise AssertionError("no zero torque cell")
+    path.write_text("\n".join(lines) + "\n")
+    res = verify_run(run)
+    assert res.mismatch is not None
+    assert (res.mismatch.row, res.mismatch.field) == (i - 1, "u_applied")
