@@ -55,7 +55,7 @@ def run_block_scipy(spec: SweepSpec) -> SweepTable:
 
 
 def run_block_native(spec: SweepSpec) -> SweepTable:
-    from legswing import _native
+    from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
     ms, cs = spec.plants.m.tolist(), spec.plants.c.tolist()
     pendulums = [Pendulum.point_mass(m, c, spec.length) for m, c in zip(ms, cs)]

@@ -96,8 +96,9 @@ class Plants:
 def box_grid(n_m: int, n_c: int | None = None) -> Plants:
     """The paper's box as an m-major grid (m outer, c inner)."""
     n_c = n_m if n_c is None else n_c
-    ms = grid_values(*PAPER_BOX["m"], n_m)
-    cs = grid_values(*PAPER_BOX["c"], n_c)
+    (m_lo, m_hi), (c_lo, c_hi) = PAPER_BOX["m"], PAPER_BOX["c"]
+    ms = grid_values(m_lo, m_hi, n_m)
+    cs = grid_values(c_lo, c_hi, n_c)
     return Plants(np.repeat(ms, len(cs)), np.tile(cs, len(ms)), (len(ms), len(cs)), "grid")
 
 
