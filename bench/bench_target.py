@@ -8,7 +8,8 @@ Prints ``name: value unit`` lines:
   call chain below core_step (-fcallgraph-info=su, library leaves from their
   disassembly), and the high-water mark measured under QEMU;
 - instructions per tick and per event (QEMU TCG plugin bench/qemu_insn_plugin.c,
-  built against qemu-plugin.h from Debian's qemu source package);
+  built against qemu-plugin.h from Debian's qemu source package), and per
+  event for each law and event filter (issue 15; ``--laws-only`` for just those);
 - how many ticks differ from the Python reference when the target is built
   with -ffp-contract=fast or -fsingle-precision-constant (the comparison's
   negative controls; the normal build must show 0).
@@ -19,6 +20,7 @@ Prints ``name: value unit`` lines:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import re
 import shutil
@@ -157,15 +159,10 @@ def call_site_return(build: TargetBuild) -> tuple[int, int]:
     return start & ~1, int(sites[0][0], 16) + 4
 
 
-def instructions(build: TargetBuild, qemu_src: Path, n: int) -> None:
-    include = find_plugin_header(qemu_src)
-    if include is None:
-        print(f"insn_per_tick: unavailable (no qemu-plugin.h under {qemu_src}; "
-              "get it with `apt-get source qemu` after enabling deb-src, see docs/cortex-m7.md)")
-        return
-    params = Params(variant=2)
-    stream = swinging_stream(n, seed=4, amplitude=1.1, period_s=0.8, noise=0.003)
+def count_instructions(build: TargetBuild, include: Path, params: Params, stream: Stream) -> np.ndarray | None:
+    """Instructions of every core_step call under QEMU (the TCG plugin), or None."""
     start, end = call_site_return(build)
+    n = len(stream.t_us)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         lib = build_plugin(include, work)
@@ -176,8 +173,29 @@ def instructions(build: TargetBuild, qemu_src: Path, n: int) -> None:
         subprocess.run(qemu_impl.qemu_command(qemu_impl.QEMU, build.elf, ("-plugin", plugin)),
                        cwd=work, check=True, timeout=600, capture_output=True)
         counts = np.fromfile(counts_path, dtype="<u8")
-    if len(counts) != n:
-        print(f"insn_per_tick: unavailable (plugin counted {len(counts)} calls for {n} ticks)")
+    return counts if len(counts) == n else None
+
+
+# Issue 15: the cost of each law and event filter (2Mo-2Me-2Ad and 1Mo-1Me-1Ad).
+LAW_CASES = (
+    ("gradient", {"law": 0, "meas_filter": 0}),
+    ("gradient_kf", {"law": 0, "meas_filter": 1}),
+    ("rls", {"law": 1, "meas_filter": 0}),
+    ("rls_kf", {"law": 1, "meas_filter": 1}),
+)
+
+
+def instructions(build: TargetBuild, qemu_src: Path, n: int) -> None:
+    include = find_plugin_header(qemu_src)
+    if include is None:
+        print(f"insn_per_tick: unavailable (no qemu-plugin.h under {qemu_src}; "
+              "get it with `apt-get source qemu` after enabling deb-src, see docs/cortex-m7.md)")
+        return
+    params = Params(variant=2)
+    stream = swinging_stream(n, seed=4, amplitude=1.1, period_s=0.8, noise=0.003)
+    counts = count_instructions(build, include, params, stream)
+    if counts is None:
+        print(f"insn_per_tick: unavailable (plugin did not count {n} calls)")
         return
     out = replay(params, stream.t_us, stream.theta, stream.omega, stream.fresh)
     acted = out["acted"] != 0
@@ -189,6 +207,27 @@ def instructions(build: TargetBuild, qemu_src: Path, n: int) -> None:
     print(f"insn_per_event_tick: {counts[acted].mean():.1f} instructions (mean of {int(acted.sum())})")
     print(f"insn_per_event_tick_max: {int(counts[acted].max())} instructions")
     print(f"insn_per_tick_max: {int(counts.max())} instructions")
+    law_instructions(build, include, n)
+
+
+def law_instructions(build: TargetBuild, include: Path, n: int) -> None:
+    """Per law: instructions of an event tick (mean, max), and over a quiet fresh tick."""
+    stream = swinging_stream(n, seed=4, amplitude=1.1, period_s=0.8, noise=0.003)
+    for variant, vname in ((2, "2ad"), (0, "1mo")):
+        quiet_ref = None
+        for label, values in LAW_CASES:
+            params = dataclasses.replace(Params(variant=variant), **values)
+            counts = count_instructions(build, include, params, stream)
+            if counts is None:
+                print(f"insn_per_event_tick_{label}_{vname}: unavailable")
+                continue
+            out = replay(params, stream.t_us, stream.theta, stream.omega, stream.fresh)
+            acted = out["acted"] != 0
+            quiet = (stream.fresh != 0) & ~acted
+            quiet_ref = counts[quiet].mean() if quiet_ref is None else quiet_ref
+            print(f"insn_per_event_tick_{label}_{vname}: {counts[acted].mean():.1f} instructions "
+                  f"(mean of {int(acted.sum())}; max {int(counts[acted].max())}; "
+                  f"event minus quiet tick {counts[acted].mean() - quiet_ref:.1f})")
 
 
 # --- negative controls ---------------------------------------------------
@@ -229,8 +268,17 @@ def main() -> None:
     parser.add_argument("--qemu-src", type=Path, default=DEFAULT_QEMU_SRC,
                         help="directory holding the extracted QEMU source (for qemu-plugin.h)")
     parser.add_argument("--ticks", type=int, default=20_000)
+    parser.add_argument("--laws-only", action="store_true",
+                        help="only the instructions per event of each law (issue 15)")
     args = parser.parse_args()
     build = build_harness()
+    if args.laws_only:
+        include = find_plugin_header(args.qemu_src)
+        if include is None:
+            print("insn_per_event_tick: unavailable (no qemu-plugin.h)")
+            return
+        law_instructions(build, include, args.ticks)
+        return
     sizes(build)
     s = swinging_stream(args.ticks, seed=4, amplitude=1.1, period_s=0.8, noise=0.003)
     payload = qemu_impl.encode_input(qemu_impl.param_values(Params(variant=2)), s.t_us, s.theta,

@@ -52,7 +52,7 @@ void check_index(const int32_t* idx, py::ssize_t n, py::ssize_t limit, const cha
 //   params[run_params[i]] (table order), omega0[i],
 //   noise[run_noise[i]] (omega noise per event, rad/s).
 // Returns error_pct (runs x periods+1, NaN after a stop), rising, events,
-// stopped, steps.
+// stopped, steps, pulses, abs_torque (sum of |U| over the pulses).
 py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32 run_params,
                          F64 omega0, F64 noise, I32 run_noise, int32_t periods, double step,
                          const std::string& integrator) {
@@ -93,6 +93,8 @@ py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32
   py::array_t<int32_t> rising(n), events(n);
   py::array_t<bool> stopped(n);
   py::array_t<int64_t> steps(n);
+  py::array_t<int32_t> pulses(n);
+  py::array_t<double> abs_torque(n);
   {
     const double* pl = plants.data();
     const double* hz = horizon.data();
@@ -104,6 +106,8 @@ py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32
     int32_t *ri = rising.mutable_data(), *ev = events.mutable_data();
     bool* st = stopped.mutable_data();
     int64_t* sp = steps.mutable_data();
+    int32_t* pu = pulses.mutable_data();
+    double* at = abs_torque.mutable_data();
     py::gil_scoped_release release;
     for (py::ssize_t i = 0; i < n; ++i) {
       const double* row = pl + 4 * rp[i];
@@ -118,6 +122,8 @@ py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32
       ev[i] = r.events;
       st[i] = r.stopped;
       sp[i] = r.steps;
+      pu[i] = r.pulses;
+      at[i] = r.abs_torque;
     }
   }
   py::dict d;
@@ -126,6 +132,8 @@ py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32
   d["events"] = events;
   d["stopped"] = stopped;
   d["steps"] = steps;
+  d["pulses"] = pulses;
+  d["abs_torque"] = abs_torque;
   return d;
 }
 

@@ -164,6 +164,11 @@ def energy_params(params: Params, energy_mass: str, plant_mass: float) -> Params
     raise ValueError(f"energy_mass must be 'model' or 'plant', got {energy_mass!r}")
 
 
+# The c bounds from the box: its range of drift / s, widened by this share of
+# the span on each side (issue 15: 0.1 and 0.25 gave the same sweep results).
+C_MARGIN = 0.1
+
+
 @dataclass(frozen=True)
 class BoxResult:
     """Range of a, b of each model over an uncertainty box."""
@@ -171,6 +176,21 @@ class BoxResult:
     a_bounds: tuple[tuple[float, float], ...]  # per model (lo, hi)
     b_bounds: tuple[tuple[float, float], ...]
     points: tuple[tuple[float, float, tuple[Linear, ...]], ...]  # (m, c, per model)
+
+    def offset_bounds(self, c_scale: float, margin: float = C_MARGIN) -> tuple[tuple[float, float], ...]:
+        """Range of the affine offset c-hat = drift / s per model, widened by ``margin`` of its span.
+
+        The drift is the model's per-interval change of z at the nominal
+        torque (Linear.offset); at the fixed point the adapted c-hat equals
+        it divided by the regressor entry s (docs/decisions.md, 4).
+        """
+        out = []
+        for k in range(len(self.a_bounds)):
+            offs = [pt[2][k].offset / c_scale for pt in self.points]
+            lo, hi = min(offs), max(offs)
+            span = hi - lo
+            out.append((lo - margin * span, hi + margin * span))
+        return tuple(out)
 
 
 def box_bounds(
@@ -204,17 +224,24 @@ def paper_params() -> Params:
     return default_params()
 
 
-def with_bounds(params: Params, box: BoxResult) -> Params:
+def with_bounds(params: Params, box: BoxResult, offsets: bool = False) -> Params:
     """``params`` with every model's a and b bounds set to the box's range.
 
-    The initial estimates are pulled inside the new bounds if needed, so the
-    set validates.
+    ``offsets``: the c bounds too (BoxResult.offset_bounds), instead of the
+    fixed +-2. The initial estimates are pulled inside the new bounds if
+    needed, so the set validates.
     """
     updates: dict[str, Any] = {}
+    c_bounds = box.offset_bounds(params.c_scale) if offsets else None
     for k, name in enumerate(MODEL_NAMES):
         (a_lo, a_hi), (b_lo, b_hi) = box.a_bounds[k], box.b_bounds[k]
         updates |= {f"a{name}_lo": a_lo, f"a{name}_hi": a_hi, f"b{name}_lo": b_lo, f"b{name}_hi": b_hi}
-        for sym, lo, hi in (("a", a_lo, a_hi), ("b", b_lo, b_hi)):
+        syms = [("a", a_lo, a_hi), ("b", b_lo, b_hi)]
+        if c_bounds is not None:
+            c_lo, c_hi = c_bounds[k]
+            updates |= {f"c{name}_lo": c_lo, f"c{name}_hi": c_hi}
+            syms.append(("c", c_lo, c_hi))
+        for sym, lo, hi in syms:
             value = getattr(params, f"{sym}{name}")
             updates[f"{sym}{name}"] = min(max(value, lo), hi)
     return dataclasses.replace(params, **updates)

@@ -33,6 +33,9 @@ FILTER_ALPHA = 0.5  # exponential filter gain at 100 Hz, assumed (paper ref. [39
 # 0.2, 0.5, 1.5): 0.5 is the rig's value.
 RIG_LAMBDA_C = 0.5
 RIG_C_SCALE = 1.0  # the rig's tuning (docs/simulation.md) uses the unscaled offset
+# Upper b bound that holds the rig's own b (0.49-0.71 rad/s per N*m, above the
+# paper's 0.3): the new laws run with it (docs/laws.md, tick level).
+RIG_B_HI = 1.0
 
 
 def rig_params(motor: MotorConfig, base: Params | None = None) -> Params:
@@ -76,11 +79,17 @@ class RigSetup:
     imu: ImuConfig = ImuConfig()
     base: Params | None = None
     duration_s: float = 30.0
+    overrides: tuple[tuple[str, float], ...] = ()  # applied over rig_params (a law's values)
 
 
 def run_trial(setup: RigSetup, added_mass: float, seed: int, adaptive: bool) -> RigTrial:
     rig = dataclasses.replace(setup.rig, added_mass=added_mass)
     p = dataclasses.replace(rig_params(setup.motor, setup.base), adaptive=int(adaptive))
+    if setup.overrides:
+        p = dataclasses.replace(p, **{k: type(getattr(p, k))(v) for k, v in setup.overrides})
+        status = validate(p)
+        if status != 0:
+            raise ValueError(f"rig parameters with overrides do not validate: {status.name}")
     plant = TickPlant(rig.pendulum())  # at rest at theta = 0
     imu = ImuModel(dataclasses.replace(setup.imu, seed=seed))
     log = run_ticks(p, plant, imu, MotorModel(setup.motor), round(setup.duration_s / plant.dt))

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from legswing.sim.event_loop import run_event_loop, start_omega
+from legswing.sim.event_loop import EventTrace, run_event_loop, start_omega
 from legswing.sim.linearize import energy_params, horizon_s
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.reference.params import Params, param_values
@@ -39,6 +39,7 @@ def run_block_scipy(spec: SweepSpec) -> SweepTable:
     n_runs = len(spec.plants) * spec.runs_per_plant
     error_pct = np.full((n_runs, width), math.nan)
     stopped = np.zeros(n_runs, dtype=bool)
+    torque = np.zeros(n_runs)
     row = 0
     for m, c in zip(spec.plants.m.tolist(), spec.plants.c.tolist()):
         plant = Pendulum.point_mass(m, c, spec.length)
@@ -50,8 +51,16 @@ def run_block_scipy(spec: SweepSpec) -> SweepTable:
                     err = trace.error_pct()
                     error_pct[row, : len(err)] = err
                     stopped[row] = trace.stopped
+                    torque[row] = _mean_abs_torque(trace)
                     row += 1
-    return finish_table(spec, error_pct, stopped)
+    return finish_table(spec, error_pct, stopped, mean_abs_torque=torque)
+
+
+def _mean_abs_torque(trace: EventTrace) -> float:
+    """Mean |U| over the pulses applied; the last event's is not (the run ends there)."""
+    applied = trace.events if trace.stopped else trace.events[:-1]
+    pulses = [abs(e.u_applied) for e in applied if e.acted]
+    return sum(pulses) / len(pulses) if pulses else 0.0
 
 
 def run_block_native(spec: SweepSpec) -> SweepTable:
@@ -75,7 +84,9 @@ def run_block_native(spec: SweepSpec) -> SweepTable:
         plant_i.astype(np.int32), set_i.astype(np.int32), omega_by_set[set_i, start_i],
         spec.noise(), seed_i.astype(np.int32), spec.periods, spec.step, spec.integrator,
     )
-    return finish_table(spec, out["error_pct"], out["stopped"], out["steps"])
+    pulses = np.maximum(out["pulses"], 1)
+    return finish_table(spec, out["error_pct"], out["stopped"], out["steps"],
+                        mean_abs_torque=out["abs_torque"] / pulses)
 
 
 def run_block(spec: SweepSpec, engine: str) -> SweepTable:

@@ -61,11 +61,36 @@ def paper_laws() -> tuple[Law, ...]:
     )
 
 
+# Control laws of the core (issue 15), as parameter values over the base set.
+# "gradient" is the paper's law (eqs. 8-11) and the baseline; "rls" is
+# recursive least squares with forgetting, a trace bound and projection;
+# "-kf" adds the scalar Kalman filter on the event measurement (its noise sd
+# kf_r_sd comes from the base parameters: the sensor's, not the plant's).
+LAW_FAMILIES: dict[str, tuple[tuple[str, float], ...]] = {
+    "gradient": (("law", 0.0), ("meas_filter", 0.0)),
+    "gradient-kf": (("law", 0.0), ("meas_filter", 1.0)),
+    "rls": (("law", 1.0), ("meas_filter", 0.0)),
+    "rls-kf": (("law", 1.0), ("meas_filter", 1.0)),
+}
+
+
+def family_laws(family: str) -> tuple[Law, ...]:
+    """One adaptive law of ``family`` per variant, named "<variant> <family>"."""
+    if family not in LAW_FAMILIES:
+        raise ValueError(f"unknown law {family!r}; choose from {', '.join(LAW_FAMILIES)}")
+    return tuple(
+        Law(f"{name} {family}", (("variant", float(code)), ("adaptive", 1.0), *LAW_FAMILIES[family]))
+        for name, code in VARIANT_NAMES.items()
+    )
+
+
 def law_by_name(name: str) -> Law:
-    for law in paper_laws():
+    """A paper law ("1Mo-1Me-1Ad adaptive") or a family law ("1Mo-1Me-1Ad rls")."""
+    known = list(paper_laws()) + [lw for f in LAW_FAMILIES for lw in family_laws(f)]
+    for law in known:
         if law.name == name:
             return law
-    raise ValueError(f"unknown law {name!r}; choose from {', '.join(lw.name for lw in paper_laws())}")
+    raise ValueError(f"unknown law {name!r}; choose from {', '.join(lw.name for lw in known)}")
 
 
 def grid_values(lo: float, hi: float, n: int) -> np.ndarray:
@@ -196,14 +221,32 @@ def settle_periods(error_pct: np.ndarray, stopped: np.ndarray, threshold_pct: fl
     return np.where((trailing == 0) | stopped, -1, settle).astype(np.int32)
 
 
+def overshoot_pct(error_pct: np.ndarray, start_error: np.ndarray) -> np.ndarray:
+    """Largest error past the target after the start (% of z0, >= 0).
+
+    Past the target means on the other side from the start error: below
+    z0 for a start above it, above for a start below.
+    """
+    side = np.where(start_error < 0.0, 1.0, -1.0)[:, None]
+    past = np.nan_to_num(side * error_pct[:, 1:], nan=0.0)
+    return np.maximum(past.max(axis=1, initial=0.0), 0.0)
+
+
 def finish_table(spec: SweepSpec, error_pct: np.ndarray, stopped: np.ndarray,
-                 steps: np.ndarray | None = None) -> SweepTable:
-    """Axes plus the metrics every engine reports the same way."""
+                 steps: np.ndarray | None = None,
+                 mean_abs_torque: np.ndarray | None = None) -> SweepTable:
+    """Axes plus the metrics every engine reports the same way.
+
+    ``mean_abs_torque``: mean |U| over the pulses of each run (N*m).
+    """
     columns = spec.axes()
     columns["settle_2"] = settle_periods(error_pct, stopped, 2.0)
     columns["settle_10"] = settle_periods(error_pct, stopped, 10.0)
     columns["final_error_pct"] = np.where(stopped, -100.0, error_pct[:, -1])
     columns["stopped"] = stopped.astype(bool)
+    columns["overshoot_pct"] = overshoot_pct(error_pct, columns["start_error"])
+    if mean_abs_torque is not None:
+        columns["mean_abs_torque"] = mean_abs_torque
     if steps is not None:
         columns["steps"] = steps
     return SweepTable(spec, columns, error_pct)

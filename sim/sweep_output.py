@@ -2,8 +2,8 @@
 
 The file has one row per run, columns plant, m, c, start_error, seed, law
 (its name), settle_2, settle_10 (-1 = never within the run),
-final_error_pct, stopped, and optionally err_0 .. err_N, the error of every
-period. Floats are written with ``repr``, so reading the CSV back gives the
+final_error_pct, stopped, overshoot_pct, mean_abs_torque (when the engine
+reports it), and optionally err_0 .. err_N, the error of every period. Floats are written with ``repr``, so reading the CSV back gives the
 same doubles. Parquet needs pyarrow (``pip install 'legswing[parquet]'``).
 """
 
@@ -19,7 +19,7 @@ from legswing.sim.sweep_grid import SweepTable
 
 FORMATS = ("csv", "parquet")
 _COLUMNS = ("plant", "m", "c", "start_error", "seed", "law", "settle_2", "settle_10",
-            "final_error_pct", "stopped")
+            "final_error_pct", "stopped", "overshoot_pct", "mean_abs_torque")
 
 
 class ParquetMissing(RuntimeError):
@@ -28,7 +28,7 @@ class ParquetMissing(RuntimeError):
 
 def table_columns(table: SweepTable, per_period: bool = False) -> dict[str, np.ndarray]:
     """The file's columns, law as its name, in file order."""
-    cols = {k: table.columns[k] for k in _COLUMNS}
+    cols = {k: table.columns[k] for k in _COLUMNS if k in table.columns}
     cols["law"] = np.asarray(table.law_names, dtype=object)[table.columns["law"]]
     if per_period:
         for k in range(table.error_pct.shape[1]):

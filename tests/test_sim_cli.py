@@ -114,3 +114,31 @@ def test_sweep_cli_mistakes_are_one_line(extra: list[str], message: str, tmp_pat
     assert main(["sim", "sweep", "--out", str(tmp_path), *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
+
+
+def test_sweep_cli_law_families_on_both_engines(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--law runs each family for every variant; torque and overshoot agree across engines."""
+    import csv
+
+    base = ["sim", "sweep", "--grid", "2", "--periods", "8", "--workers", "1", "--no-progress",
+            "--law", "gradient,rls-kf", "--bounds", "box-c", "--start-error", "0.3,-0.3"]
+    assert main([*base, "--engine", "native", "--out", str(tmp_path / "n")]) == 0
+    assert main([*base, "--engine", "scipy", "--out", str(tmp_path / "s")]) == 0
+    assert "2Mo-2Me-2Ad rls-kf" in capsys.readouterr().out
+    rows = {}
+    for engine in ("n", "s"):
+        with (tmp_path / engine / "sweep.csv").open() as f:
+            rows[engine] = list(csv.DictReader(f))
+    assert len(rows["n"]) == 4 * 2 * 6
+    assert {r["law"] for r in rows["n"]} == {f"{v} {f}" for v in VARIANTS for f in ("gradient", "rls-kf")}
+    for a, b in zip(rows["n"], rows["s"]):
+        assert a["law"] == b["law"] and a["settle_2"] == b["settle_2"]
+        assert float(a["mean_abs_torque"]) > 0.0
+        assert abs(float(a["mean_abs_torque"]) - float(b["mean_abs_torque"])) < 1e-3
+        assert abs(float(a["overshoot_pct"]) - float(b["overshoot_pct"])) < 0.01
+
+
+def test_sweep_cli_unknown_law_family_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "sweep", "--out", str(tmp_path), "--law", "pid"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "unknown law 'pid'" in err and "\n" not in err

@@ -40,6 +40,15 @@ WHY = {
     "theta_max": "below pi: the IMU angle wraps at +-pi, so a limit at or above it never trips",
     "omega_max": "a leg swings at ~10 rad/s; 100 rad/s can only be a sensor fault",
     "stale_timeout": "a dead IMU zeroes the torque within 0.5 s whatever is set",
+    # issue 15 (docs/laws.md)
+    "law": "two laws: 0 the paper's gradient, 1 RLS",
+    "rls_forget": "a memory of >= 2 events; 1 = no forgetting. f >= 0.5 keeps RLS's divisor f + phi'P phi >= 0.5",
+    "rls_p0": "the initial covariance: > 0, and small enough that P phi stays finite",
+    "rls_p_max": "the trace bound that stops wind-up (must be >= rls_p0, ParamStatus eps)",
+    "meas_filter": "a flag: 0 raw z, 1 the Kalman filter",
+    "kf_r_sd": "the sensor's sd in z units; r^2 >= 1e-6 keeps the filter's divisor P- + r^2 away from 0",
+    "kf_q_sd": "the model error per swing in z units; 0 = trust the model fully",
+    "kf_gate": "in innovation sds; large = never reset",
 }
 
 

@@ -62,8 +62,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     sw.add_argument("--noise", type=float, default=0.0,
                     help="sd of the omega noise the controller sees at each event (rad/s, default 0)")
     sw.add_argument("--laws", help="comma-separated laws (default: the six variant x mode)")
-    sw.add_argument("--bounds", choices=("params", "box"), default="params",
-                    help="a, b bounds: from the parameters (paper's) or the box's measured range")
+    sw.add_argument("--law", help="comma-separated law families, each for every variant: "
+                    "gradient (the paper's), gradient-kf, rls, rls-kf (replaces --laws)")
+    sw.add_argument("--bounds", choices=("params", "box", "box-c"), default="params",
+                    help="bounds: from the parameters (paper's), the box's measured a, b range, "
+                    "or a, b and the offset c from the box")
     sw.add_argument("--format", choices=("csv", "parquet"), default="csv",
                     help="table file format (parquet needs legswing[parquet])")
     sw.add_argument("--per-period", action="store_true", help="also write every period's error")
@@ -80,6 +83,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     rig.add_argument("--params", type=Path, help="JSON object overriding the defaults")
     rig.add_argument("--formulation", choices=tuple(_FORMULATIONS), help="override the formulation")
     rig.set_defaults(func=_rig)
+
+    laws = sub.add_parser("laws", help="compare the control laws: box grid with and without noise, the rig",
+                          description="Every law family and variant over the 11 x 11 box (native engine), "
+                          "noise-free from +-30 %% and with omega noise over five seeds; then the rig "
+                          "at tick level. Writes laws.md (the tables) and the heat maps.")
+    laws.add_argument("--out", type=Path, required=True, help="output folder")
+    laws.add_argument("--grid", type=int, default=11, help="grid points per axis (default 11)")
+    laws.add_argument("--periods", type=int, default=30, help="swing periods (default 30)")
+    laws.add_argument("--no-rig", action="store_true", help="skip the tick-level rig comparison")
+    laws.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    laws.set_defaults(func=_laws)
 
 
 def _common(p: argparse.ArgumentParser, periods: int | bool) -> None:
@@ -188,7 +202,14 @@ def _cell(v: int | None) -> str:
 
 def _sweep(args: argparse.Namespace) -> int:
     from legswing.sim.linearize import box_bounds, with_bounds
-    from legswing.sim.sweep_grid import SweepSpec, box_draws, box_grid, law_by_name, paper_laws
+    from legswing.sim.sweep_grid import (
+        SweepSpec,
+        box_draws,
+        box_grid,
+        family_laws,
+        law_by_name,
+        paper_laws,
+    )
     from legswing.sim.sweep_output import (
         ParquetMissing,
         format_grid_table,
@@ -215,12 +236,18 @@ def _sweep(args: argparse.Namespace) -> int:
     except ValueError:
         raise UserError(f"--start-error must be numbers separated by commas, got {args.start_error!r}") from None
     try:
-        laws = paper_laws() if not args.laws else tuple(law_by_name(n.strip()) for n in args.laws.split(","))
+        if args.law:
+            laws = tuple(lw for f in args.law.split(",") for lw in family_laws(f.strip()))
+        elif args.laws:
+            laws = tuple(law_by_name(n.strip()) for n in args.laws.split(","))
+        else:
+            laws = paper_laws()
     except ValueError as exc:
         raise UserError(str(exc)) from None
     params = _params(args)
-    if args.bounds == "box":
-        params = with_bounds(params, box_bounds(params, energy_mass=args.energy_mass))
+    if args.bounds in ("box", "box-c"):
+        box = box_bounds(params, energy_mass=args.energy_mass)
+        params = with_bounds(params, box, offsets=args.bounds == "box-c")
     plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
     spec = SweepSpec(params, plants, laws=laws, start_errors=starts, seeds=tuple(range(args.seeds)),
                      noise_sd=args.noise, periods=args.periods, energy_mass=args.energy_mass)
@@ -242,6 +269,24 @@ def _sweep(args: argparse.Namespace) -> int:
         print(format_summary(table))
         figure = monte_carlo_figure(table, args.out / "monte_carlo_settle_2.png")
     print(f"wrote {path} and {figure}")
+    return 0
+
+
+def _laws(args: argparse.Namespace) -> int:
+    from legswing.sim.law_compare import compare, compare_rig, format_rig_rows
+
+    if args.grid < 2 or args.periods < 11:
+        raise UserError("--grid must be at least 2 and --periods at least 11")
+    if args.workers is not None and args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    table, figures = compare(args.out, args.grid, args.periods, workers=args.workers)
+    text = ["# Control laws compared (legswing sim laws)", "", "## Event level, the box", "", table, ""]
+    if not args.no_rig:
+        text += ["## Tick level, the bench rig", "", format_rig_rows(compare_rig(workers=args.workers)), ""]
+    report = args.out / "laws.md"
+    report.write_text("\n".join(text))
+    print("\n".join(text))
+    print(f"wrote {report} and {', '.join(str(f) for f in figures)}")
     return 0
 
 

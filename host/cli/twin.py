@@ -7,8 +7,17 @@ import sys
 from pathlib import Path
 
 from legswing.host.errors import UserError
-from legswing.host.twin.twin import PLANTS, SPEEDS, TwinError, TwinOptions, format_result, run_twin
+from legswing.host.twin.twin import (
+    DEFAULT_LAW,
+    PLANTS,
+    SPEEDS,
+    TwinError,
+    TwinOptions,
+    format_result,
+    run_twin,
+)
 from legswing.sim.reference.params import VARIANT_NAMES
+from legswing.sim.sweep_grid import LAW_FAMILIES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -20,6 +29,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "travel as the host's commands. Prints a summary, writes the plots, verifies the run.",
     )
     p.add_argument("--variant", choices=list(VARIANT_NAMES), default="1Mo-1Me-1Ad")
+    p.add_argument("--law", choices=list(LAW_FAMILIES), default=DEFAULT_LAW,
+                   help=f"control law (default {DEFAULT_LAW}; gradient = the paper's law and bounds)")
     p.add_argument("--fixed", dest="adaptive", action="store_false",
                    help="non-adaptive controller (fixed a, b)")
     p.add_argument("--plant", choices=PLANTS, default="paper",
@@ -40,7 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def _main(args: argparse.Namespace) -> int:
     opts = TwinOptions(variant=args.variant, plant=args.plant, mass=args.mass,
                        damping=args.damping, swings=args.swings, speed=args.speed,
-                       seed=args.seed, adaptive=args.adaptive, noise=args.noise)
+                       seed=args.seed, adaptive=args.adaptive, noise=args.noise, law=args.law)
     try:
         result = run_twin(opts, args.out, progress=sys.stderr)
     except TwinError as exc:

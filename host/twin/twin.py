@@ -43,17 +43,20 @@ from legswing.host.device.commands import CommandError, await_relay_reply
 from legswing.host.device.param_plan import plan_changes
 from legswing.host.wire import codec as P
 from legswing.sim.imu import ImuConfig, ImuModel
+from legswing.sim.linearize import box_bounds, omega_of_z, with_bounds
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import TICK_S, RigConfig
 from legswing.sim.reference.params import (
     VARIANT_NAMES,
     Params,
+    Perf,
     params_from_mapping,
     params_from_values,
     validate,
 )
-from legswing.sim.rig import rig_params
+from legswing.sim.rig import RIG_B_HI, rig_params
+from legswing.sim.sweep_grid import LAW_FAMILIES
 
 PLANTS = ("paper", "rig")
 SPEEDS = ("max", "realtime")
@@ -72,6 +75,15 @@ SUBSTEPS = 10  # RK4 steps per 1 ms tick, as sim.plant.TickPlant
 
 # Bytes the device's USB link holds (bindings/firmware.cpp SimHostLink::kRxCap).
 _DEVICE_RX_BYTES = 4096
+# The twin's law (issue 15, docs/laws.md): RLS with the Kalman filter on the
+# event measurement, bounds from the box. "gradient" is the paper's law with
+# the paper's bounds (the core's default).
+DEFAULT_LAW = "rls-kf"
+# Linear interpolation of omega between two 100 Hz samples at a crossing
+# whose position is uniform between them: noise sd sqrt(E[(1-w)^2 + w^2]) =
+# sqrt(2/3) times the sample's (docs/laws.md, the twin's floor).
+EVENT_NOISE_FACTOR = math.sqrt(2.0 / 3.0)
+KF_Q_OVER_R = 0.5  # the filter's model-error sd per swing, relative to r (docs/laws.md)
 
 class TwinError(RuntimeError):
     """The twin could not run; the message says why."""
@@ -89,6 +101,7 @@ class TwinOptions:
     adaptive: bool = True
     noise: float | None = None  # IMU noise scale (1 = the rig's BNO055 model)
     params: dict[str, Any] = field(default_factory=dict)  # overrides, by name
+    law: str = DEFAULT_LAW  # a LAW_FAMILIES name; the paper plant's bounds come from the box
 
 
 @dataclass(frozen=True)
@@ -111,6 +124,7 @@ class TwinResult:
     settle_swing: dict[float, int | None]  # per band: first swing after which |error| stays inside
     final_error_pct: float | None
     mean_abs_error_last5_pct: float | None
+    mean_abs_error_last10_pct: float | None
     frames_sent: int  # telemetry frames the firmware emitted
     frames: int  # telemetry frames the logger recorded
     dropped: int
@@ -172,6 +186,9 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
         one_way = True
         description = (f"bench rig: 0.6 m bar + {rig.added_mass:g} kg, "
                        f"damping {rig.damping:g} N*m*s/rad, start at rest")
+    if opts.law not in LAW_FAMILIES:
+        raise TwinError(f"unknown law {opts.law!r}; choose from {', '.join(LAW_FAMILIES)}")
+    params = _law_params(params, opts.law, opts.plant, imu)
     try:
         params = params_from_mapping(
             {"variant": VARIANT_NAMES[opts.variant], "adaptive": int(opts.adaptive), **opts.params},
@@ -182,6 +199,27 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
     if status != 0:
         raise TwinError(f"parameter set rejected: {status.name}")
     return TwinSetup(description, params, pendulum, initial, imu, firmware_config, one_way)
+
+
+def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
+    """The law's parameter values; on the paper plant, bounds from the box (not for gradient).
+
+    The Kalman filter's measurement sd is the twin's own: the IMU's omega
+    noise at an interpolated crossing, in z units (dz/domega = m_hat l_hat^2
+    omega0 for the energy, 1 for omega); its model-error sd is half that.
+    """
+    values = dict(LAW_FAMILIES[law])
+    p = dataclasses.replace(params, law=int(values["law"]), meas_filter=int(values["meas_filter"]))
+    if law == "gradient":
+        return p
+    if plant == "paper":
+        p = with_bounds(p, box_bounds(p), offsets=True)
+    else:  # the rig's b lies above the paper's bound 0.3
+        p = dataclasses.replace(p, b1_hi=max(p.b1_hi, RIG_B_HI))
+    omega0 = omega_of_z(p, 1, p.z0)
+    dz_domega = p.m_hat * p.l_hat * p.l_hat * omega0 if p.perf == Perf.ENERGY else 1.0
+    r_sd = max(dz_domega * EVENT_NOISE_FACTOR * imu.omega_noise_sd, 1e-3)
+    return dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd)
 
 
 class _Device:
@@ -506,6 +544,7 @@ def _summarise(run: Path, dev: _Device, plotter: _Plotter) -> TwinResult:
         settle_swing=settle,
         final_error_pct=float(errors[-1]) if len(errors) else None,
         mean_abs_error_last5_pct=float(np.mean(np.abs(errors[-5:]))) if len(errors) else None,
+        mean_abs_error_last10_pct=float(np.mean(np.abs(errors[-10:]))) if len(errors) else None,
         frames_sent=int(dev.fw.counters()["telemetry_sent"]),
         frames=int(counters.get("telemetry_frames", 0)),
         dropped=int(counters.get("dropped_frames", 0)),
@@ -608,6 +647,7 @@ def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRe
         "settle_swing": {f"{pct:g}%": swing for pct, swing in res.settle_swing.items()},
         "final_error_pct": res.final_error_pct,
         "mean_abs_error_last5_pct": res.mean_abs_error_last5_pct,
+        "mean_abs_error_last10_pct": res.mean_abs_error_last10_pct,
         "frames_sent": res.frames_sent,
         "frames": res.frames,
         "dropped_frames": res.dropped,
@@ -629,8 +669,10 @@ def format_result(res: TwinResult) -> str:
         "settled (|error| stays below): "
         + ", ".join(band(pct, n) for pct, n in res.settle_swing.items()),
         f"final error: {final}"
-        + (f" (mean |error| of the last 5 swings {res.mean_abs_error_last5_pct:.2f} %)"
-           if res.mean_abs_error_last5_pct is not None else ""),
+        + (f" (mean |error| of the last 5 swings {res.mean_abs_error_last5_pct:.2f} %, "
+           f"last 10 {res.mean_abs_error_last10_pct:.2f} %)"
+           if res.mean_abs_error_last5_pct is not None
+           and res.mean_abs_error_last10_pct is not None else ""),
         f"frames sent: {res.frames_sent}, recorded: {res.frames}, dropped: {res.dropped}, "
         f"damaged: {res.damaged}",
         f"verify: {'passed' if res.verify_ok else 'FAILED'} ({res.verify_text})",

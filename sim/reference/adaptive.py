@@ -10,10 +10,18 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from legswing.sim.reference.numeric import abs_value, clamp, is_finite
-from legswing.sim.reference.params import B_MIN_MAGNITUDE, Formulation, Params, Variant
+from legswing.sim.reference.params import (
+    B_MIN_MAGNITUDE,
+    Formulation,
+    Law,
+    MeasFilter,
+    Params,
+    Variant,
+)
 
 # eps's table minimum: the least the normaliser n^2 may be (adaptive.cpp).
 NORMALISER_MIN = 1e-6
+RLS_N = 3  # RLS covariance over w = [a, b, c], row-major 3x3 per stored set
 
 
 @dataclass
@@ -29,6 +37,8 @@ class AdaptState:
     a: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     b: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     c: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    cov: list[list[float]] = field(default_factory=lambda: [[0.0] * 9 for _ in range(3)])
+    kf_var: float = 0.0  # Kalman: variance of pending.dz's estimate (z^2)
     pending: Pending = field(default_factory=Pending)
 
 
@@ -38,6 +48,7 @@ class EventResult:
     adapted: int = 0  # model number 1..3 adapted at this event, 0 none
     pred_error: float = 0.0
     dz: float = 0.0
+    dz_est: float = 0.0  # the dz the law acted on: dz, or its Kalman estimate
     u_cmd: float = 0.0
     u_applied: float = 0.0
     numeric_fault: bool = False  # nothing updated, no pulse: the core latches NUMERIC
@@ -85,11 +96,67 @@ def _mirror_shared(p: Params, s: AdaptState) -> None:
     s.c[2] = s.c[1]
 
 
+def _identity_cov(p: Params) -> list[float]:
+    return [p.rls_p0 if i % (RLS_N + 1) == 0 else 0.0 for i in range(RLS_N * RLS_N)]
+
+
+def _rls_update(p: Params, cov: list[float], phi: list[float], n: int, e: float,
+                w: list[float]) -> bool:
+    """RLS with forgetting and a trace bound; ``w``, ``cov`` in place; False: numeric fault."""
+    pphi = [0.0, 0.0, 0.0]
+    for i in range(n):
+        for j in range(n):
+            pphi[i] = pphi[i] + cov[i * RLS_N + j] * phi[j]
+    den = p.rls_forget
+    for i in range(n):
+        den = den + phi[i] * pphi[i]
+    if not is_finite(den):
+        return False
+    if not (den >= 0.5 * p.rls_forget):
+        cov[:] = _identity_cov(p)
+        return True
+    gain = [0.0, 0.0, 0.0]
+    for i in range(n):
+        gain[i] = pphi[i] / den
+    for i in range(n):
+        w[i] = w[i] + gain[i] * e
+    trace = 0.0
+    for i in range(n):
+        for j in range(i, n):
+            v = (cov[i * RLS_N + j] - gain[i] * pphi[j]) / p.rls_forget
+            cov[i * RLS_N + j] = v
+            cov[j * RLS_N + i] = v
+        trace = trace + cov[i * RLS_N + i]
+    if not is_finite(trace):
+        return False
+    if trace > p.rls_p_max:
+        scale = p.rls_p_max / trace
+        for i in range(n):
+            for j in range(n):
+                cov[i * RLS_N + j] = cov[i * RLS_N + j] * scale
+    return True
+
+
+def _kalman_update(p: Params, s: AdaptState, a: float, y: float, e: float) -> float:
+    """Scalar Kalman filter over the per-swing model (adaptive.cpp)."""
+    r2 = p.kf_r_sd * p.kf_r_sd
+    prior_var = a * a * s.kf_var + p.kf_q_sd * p.kf_q_sd
+    innov_var = prior_var + r2
+    if e * e > p.kf_gate * p.kf_gate * innov_var:
+        s.kf_var = r2
+        return y
+    gain = prior_var / innov_var
+    s.kf_var = (1.0 - gain) * prior_var
+    return (y - e) + gain * e
+
+
 def adapt_reset(s: AdaptState, p: Params) -> None:
     s.a[:] = [p.a1, p.a2, p.a3]
     s.b[:] = [p.b1, p.b2, p.b3]
     s.c[:] = [p.c1, p.c2, p.c3]
     _mirror_shared(p, s)
+    s.cov = [_identity_cov(p) for _ in range(3)]
+    s.kf_var = p.kf_r_sd * p.kf_r_sd
     s.pending = Pending()
 
 
@@ -101,14 +168,18 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
     """One event: ``direction`` +1 (instants i) or -1 (i + 0.5), ``z`` measured."""
     r = EventResult()
     affine = p.formulation == Formulation.AFFINE
+    kalman = p.meas_filter == MeasFilter.KALMAN
     opened = _model_opened(p, direction)
     dz = z - p.z0
     r.dz = dz
+    r.dz_est = dz
     if opened < 0:
         return r
 
     closed = 0 if p.variant == Variant.V1MO_1ME_1AD else (2 if opened == 1 else 1)
-    if p.adaptive and s.pending.valid and s.pending.model == closed:
+    interval = s.pending.valid and s.pending.model == closed
+    dz_est = dz
+    if interval and (p.adaptive or kalman):
         k = _storage_of(p, closed)
         sign = _b_sign_of(p, closed)
         a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = _bounds_of(p, closed)
@@ -121,31 +192,50 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
         e = dz - a * dz_k - b * du_k
         if affine:
             e = e - c * p.c_scale
-        # eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
-        n2 = p.eps + dz_k * dz_k + du_k * du_k
-        if affine:
-            n2 = n2 + p.c_scale * p.c_scale
-        if not (n2 >= NORMALISER_MIN):
-            r.numeric_fault = True
-            return r
-        g = e / n2
-        # eqs. 8-11: gradient step, then projection onto the bounds.
-        a_new = clamp(a + p.lambda_a * g * dz_k, a_lo, a_hi)
-        b_new = sign * clamp(b + p.lambda_b * g * du_k, b_lo, b_hi)
-        c_new = clamp(c + p.lambda_c * g * p.c_scale, c_lo, c_hi) if affine else 0.0
-        # clamp() passes NaN through: a NaN estimate must never be stored.
-        if not (is_finite(e) and is_finite(a_new) and is_finite(b_new) and is_finite(c_new)):
-            r.numeric_fault = True
-            return r
-        s.a[k] = a_new
-        s.b[k] = b_new
-        if affine:
-            s.c[k] = c_new
-        _mirror_shared(p, s)
-        r.adapted = closed + 1
-        r.pred_error = e
+        if kalman:
+            dz_est = _kalman_update(p, s, a, dz, e)
+            if not (is_finite(dz_est) and is_finite(s.kf_var)):
+                r.numeric_fault = True
+                return r
+        if p.adaptive:
+            if p.law == Law.RLS:
+                w = [a, s.b[k], c]
+                if not _rls_update(p, s.cov[k], [dz_k, sign * du_k, p.c_scale],
+                                   3 if affine else 2, e, w):
+                    r.numeric_fault = True
+                    return r
+                a_new = clamp(w[0], a_lo, a_hi)
+                b_new = sign * clamp(sign * w[1], b_lo, b_hi)
+                c_new = clamp(w[2], c_lo, c_hi) if affine else 0.0
+            else:
+                # eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
+                n2 = p.eps + dz_k * dz_k + du_k * du_k
+                if affine:
+                    n2 = n2 + p.c_scale * p.c_scale
+                if not (n2 >= NORMALISER_MIN):
+                    r.numeric_fault = True
+                    return r
+                g = e / n2
+                # eqs. 8-11: gradient step, then projection onto the bounds.
+                a_new = clamp(a + p.lambda_a * g * dz_k, a_lo, a_hi)
+                b_new = sign * clamp(b + p.lambda_b * g * du_k, b_lo, b_hi)
+                c_new = clamp(c + p.lambda_c * g * p.c_scale, c_lo, c_hi) if affine else 0.0
+            # clamp() passes NaN through: a NaN estimate must never be stored.
+            if not (is_finite(e) and is_finite(a_new) and is_finite(b_new) and is_finite(c_new)):
+                r.numeric_fault = True
+                return r
+            s.a[k] = a_new
+            s.b[k] = b_new
+            if affine:
+                s.c[k] = c_new
+            _mirror_shared(p, s)
+            r.adapted = closed + 1
+            r.pred_error = e
+    elif kalman:
+        s.kf_var = p.kf_r_sd * p.kf_r_sd
+    r.dz_est = dz_est
 
-    # Deadbeat: delta dU = -(a/b) dz ; affine dU = -(a dz + c s)/b
+    # Deadbeat: delta dU = -(a/b) dz ; affine dU = -(a dz + c s)/b  (dz: the estimate)
     k = _storage_of(p, opened)
     sign = _b_sign_of(p, opened)
     a = s.a[k]
@@ -153,9 +243,9 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
     if not (abs_value(b) >= B_MIN_MAGNITUDE):
         r.numeric_fault = True
         return r
-    du = -(a / b) * dz
+    du = -(a / b) * dz_est
     if affine:
-        du = -(a * dz + s.c[k] * p.c_scale) / b
+        du = -(a * dz_est + s.c[k] * p.c_scale) / b
     u0 = _u0_of(p, opened)
     if not (is_finite(dz) and is_finite(du) and is_finite(u0 + du)):
         r.numeric_fault = True
@@ -163,5 +253,5 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
     r.u_cmd = u0 + du
     r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit)
     r.acted = True
-    s.pending = Pending(True, opened, dz, r.u_applied - u0)
+    s.pending = Pending(True, opened, dz_est, r.u_applied - u0)
     return r

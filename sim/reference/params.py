@@ -29,6 +29,16 @@ class Formulation(IntEnum):
     AFFINE = 1
 
 
+class Law(IntEnum):
+    GRADIENT = 0
+    RLS = 1
+
+
+class MeasFilter(IntEnum):
+    RAW = 0
+    KALMAN = 1
+
+
 # The b interval of every model keeps this far from 0 (params.hpp kBMinMagnitude).
 B_MIN_MAGNITUDE = 1e-3
 
@@ -89,6 +99,16 @@ class Params:
     theta_max: float = _p(2.0, 0.1, 3.0, "rad", "|theta| above this is a latched sensor fault (well below pi)")
     omega_max: float = _p(40.0, 0.1, 100.0, "rad/s", "|omega| above this is a sensor fault")
     stale_timeout: float = _p(0.05, 0.001, 0.5, "s", "no fresh IMU sample for this long is a fault")
+    law: int = _p(0, 0, 1, "-", "adaptation: 0 = normalised gradient (paper, eqs. 8-11), 1 = RLS")
+    rls_forget: float = _p(0.95, 0.5, 1.0, "-", "RLS forgetting factor")
+    rls_p0: float = _p(10.0, 1e-6, 1e6, "-", "RLS: initial covariance P = p0*I")
+    rls_p_max: float = _p(30.0, 1e-6, 1e9, "-", "RLS: trace(P) is scaled back to this (>= rls_p0)")
+    meas_filter: int = _p(0, 0, 1, "-", "event measurement: 0 = raw, 1 = scalar Kalman filter")
+    kf_r_sd: float = _p(0.1, 0.001, 1000.0, "z", "Kalman: sd of the noise on measured z")
+    kf_q_sd: float = _p(0.05, 0.0, 1000.0, "z", "Kalman: sd of the per-swing model error")
+    kf_gate: float = _p(
+        1.5, 0.001, 1000.0, "-", "Kalman: innovation above gate*sd resets to the measurement"
+    )
 
 
 @dataclass(frozen=True)
@@ -141,7 +161,10 @@ def _learning_rate_ok(lam: float) -> bool:
 
 def validate(p: Params) -> ParamStatus:
     """The first failing check, in the order of ``validate()`` in params.cpp."""
-    if p.variant > 2 or p.adaptive > 1 or p.perf > 1 or p.formulation > 1:
+    if (
+        p.variant > 2 or p.adaptive > 1 or p.perf > 1 or p.formulation > 1
+        or p.law > 1 or p.meas_filter > 1
+    ):
         return ParamStatus.BAD_ENUM
     if not all(is_finite(getattr(p, info.name)) for info in PARAM_TABLE if info.kind == "D"):
         return ParamStatus.NON_FINITE
@@ -152,6 +175,8 @@ def validate(p: Params) -> ParamStatus:
     ):
         return ParamStatus.LAMBDA
     if not (p.eps > 0.0) or not (p.c_scale > 0.0):
+        return ParamStatus.EPS
+    if not (p.rls_p_max >= p.rls_p0):
         return ParamStatus.EPS
     if not (p.t_s > 0.0):
         return ParamStatus.PULSE

@@ -75,6 +75,14 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ('theta_max', 'D'),
     ('omega_max', 'D'),
     ('stale_timeout', 'D'),
+    ('law', 'U8'),
+    ('rls_forget', 'D'),
+    ('rls_p0', 'D'),
+    ('rls_p_max', 'D'),
+    ('meas_filter', 'U8'),
+    ('kf_r_sd', 'D'),
+    ('kf_q_sd', 'D'),
+    ('kf_gate', 'D'),
 )
 PARAM_NAMES: tuple[str, ...] = tuple(name for name, _ in PARAMS)
 PARAM_IDS: dict[str, int] = {name: i for i, name in enumerate(PARAM_NAMES)}

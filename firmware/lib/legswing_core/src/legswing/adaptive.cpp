@@ -51,6 +51,75 @@ void mirror_shared(const Params& p, AdaptState* s) {
   s->c[2] = s->c[1];
 }
 
+// Law 1: recursive least squares with forgetting f over the stored set
+// w = [a, b, c] (b as stored: 2Ad's model 3 enters with phi_b = -dU), n = 3
+// (affine) or 2 (delta: c is not adapted):
+//   K = P phi / (f + phi' P phi),   w <- w + K e,   P <- (P - K phi' P) / f
+// then trace(P) is scaled back to rls_p_max (no wind-up while the loop
+// holds still and phi keeps one direction); the caller projects w.
+// Returns false on a non-finite result (the caller reports a numeric fault).
+bool rls_update(const Params& p, double* cov, const double* phi, int n, double e, double* w) {
+  double pphi[kRlsN] = {0.0, 0.0, 0.0};
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) pphi[i] = pphi[i] + cov[i * kRlsN + j] * phi[j];
+  }
+  double den = p.rls_forget;
+  for (int i = 0; i < n; ++i) den = den + phi[i] * pphi[i];
+  if (!is_finite(den)) return false;
+  // den >= f >= 0.5 while P is positive semi-definite. Should rounding ever
+  // break that, restart P instead of dividing by a number near zero.
+  if (!(den >= 0.5 * p.rls_forget)) {
+    for (int i = 0; i < kRlsN * kRlsN; ++i) cov[i] = (i % (kRlsN + 1) == 0) ? p.rls_p0 : 0.0;
+    return true;
+  }
+  double gain[kRlsN] = {0.0, 0.0, 0.0};
+  for (int i = 0; i < n; ++i) gain[i] = pphi[i] / den;
+  for (int i = 0; i < n; ++i) w[i] = w[i] + gain[i] * e;
+  // P stays symmetric: compute the upper triangle, mirror it.
+  double trace = 0.0;
+  for (int i = 0; i < n; ++i) {
+    for (int j = i; j < n; ++j) {
+      const double v = (cov[i * kRlsN + j] - gain[i] * pphi[j]) / p.rls_forget;
+      cov[i * kRlsN + j] = v;
+      cov[j * kRlsN + i] = v;
+    }
+    trace = trace + cov[i * kRlsN + i];
+  }
+  if (!is_finite(trace)) return false;
+  if (trace > p.rls_p_max) {  // trace > p_max > 0: the division is safe
+    const double scale = p.rls_p_max / trace;
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < n; ++j) cov[i * kRlsN + j] = cov[i * kRlsN + j] * scale;
+    }
+  }
+  return true;
+}
+
+// meas_filter = 1: scalar Kalman filter over the per-swing model
+//   dz(k+1) = a dz(k) + b dU(k) + c s + w,   y = dz + v,   w ~ q^2, v ~ r^2.
+// e = y - (model's prediction) is the innovation, so the prior is y - e:
+//   P- = a^2 P + q^2,  S = P- + r^2,  K = P- / S,  dz = (y - e) + K e,  P = (1 - K) P-
+// An innovation with e^2 > gate^2 S says the model is off, not the sensor:
+// take the measurement (dz = y, P = r^2), as after a start.
+double kalman_update(const Params& p, AdaptState* s, double a, double y, double e) {
+  const double r2 = p.kf_r_sd * p.kf_r_sd;
+  const double prior_var = a * a * s->kf_var + p.kf_q_sd * p.kf_q_sd;
+  const double innov_var = prior_var + r2;  // >= r^2 >= 1e-6 (table): a safe divisor
+  if (e * e > p.kf_gate * p.kf_gate * innov_var) {
+    s->kf_var = r2;
+    return y;
+  }
+  const double gain = prior_var / innov_var;
+  s->kf_var = (1.0 - gain) * prior_var;
+  return (y - e) + gain * e;
+}
+
+void rls_reset(AdaptState* s, const Params& p) {
+  for (int k = 0; k < 3; ++k) {
+    for (int i = 0; i < kRlsN * kRlsN; ++i) s->cov[k][i] = (i % (kRlsN + 1) == 0) ? p.rls_p0 : 0.0;
+  }
+}
+
 }  // namespace
 
 void adapt_reset(AdaptState* s, const Params& p) {
@@ -58,21 +127,27 @@ void adapt_reset(AdaptState* s, const Params& p) {
   s->a[1] = p.a2; s->b[1] = p.b2; s->c[1] = p.c2;
   s->a[2] = p.a3; s->b[2] = p.b3; s->c[2] = p.c3;
   mirror_shared(p, s);
+  rls_reset(s, p);
+  s->kf_var = p.kf_r_sd * p.kf_r_sd;
   s->pending = {false, 0, 0.0, 0.0};
 }
 
 EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z) {
-  EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, false};
+  EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, 0.0, false};
   const bool affine = p.formulation == kFormulationAffine;
+  const bool kalman = p.meas_filter == kMeasKalman;
   const int opened = model_opened(p, direction);
   const double dz = z - p.z0;
   r.dz = dz;
+  r.dz_est = dz;
   if (opened < 0) return r;
 
   // The interval that ends here belongs to the model opened by the previous
   // event; in 1Mo that is model 1 again, in 2Mo the other half's model.
   const int closed = p.variant == kVariant1Mo1Me1Ad ? 0 : (opened == 1 ? 2 : 1);
-  if (p.adaptive && s->pending.valid && s->pending.model == closed) {
+  const bool interval = s->pending.valid && s->pending.model == closed;
+  double dz_est = dz;
+  if (interval && (p.adaptive || kalman)) {
     const int k = storage_of(p, closed);
     const double sign = b_sign_of(p, closed);
     const Bounds bd = bounds_of(p, closed);
@@ -84,33 +159,60 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
     // eq. 2: e(k) = dz(k+1) - a dz(k) - b dU(k)   [- c s, affine]
     double e = dz - a * dz_k - b * du_k;
     if (affine) e = e - c * p.c_scale;
-    // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
-    double n2 = p.eps + dz_k * dz_k + du_k * du_k;
-    if (affine) n2 = n2 + p.c_scale * p.c_scale;
-    if (!(n2 >= kNormaliserMin)) {
-      r.numeric_fault = true;
-      return r;
+    if (kalman) {
+      dz_est = kalman_update(p, s, a, dz, e);
+      if (!is_finite(dz_est) || !is_finite(s->kf_var)) {
+        r.numeric_fault = true;
+        return r;
+      }
     }
-    const double g = e / n2;
-    // eqs. 8-11: h = w + lambda e/n^2 X, then projection onto the bounds.
-    const double a_new = clamp(a + p.lambda_a * g * dz_k, bd.a_lo, bd.a_hi);
-    const double b_new = sign * clamp(b + p.lambda_b * g * du_k, bd.b_lo, bd.b_hi);
-    const double c_new = affine ? clamp(c + p.lambda_c * g * p.c_scale, bd.c_lo, bd.c_hi) : 0.0;
-    // clamp() passes NaN through: a NaN estimate must never be stored.
-    if (!is_finite(e) || !is_finite(a_new) || !is_finite(b_new) || !is_finite(c_new)) {
-      r.numeric_fault = true;
-      return r;
+    if (p.adaptive) {
+      double a_new, b_new, c_new;
+      if (p.law == kLawRls) {
+        const double phi[kRlsN] = {dz_k, sign * du_k, p.c_scale};
+        double w[kRlsN] = {a, s->b[k], c};
+        if (!rls_update(p, s->cov[k], phi, affine ? 3 : 2, e, w)) {
+          r.numeric_fault = true;
+          return r;
+        }
+        a_new = clamp(w[0], bd.a_lo, bd.a_hi);
+        b_new = sign * clamp(sign * w[1], bd.b_lo, bd.b_hi);
+        c_new = affine ? clamp(w[2], bd.c_lo, bd.c_hi) : 0.0;
+      } else {
+        // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
+        double n2 = p.eps + dz_k * dz_k + du_k * du_k;
+        if (affine) n2 = n2 + p.c_scale * p.c_scale;
+        if (!(n2 >= kNormaliserMin)) {
+          r.numeric_fault = true;
+          return r;
+        }
+        const double g = e / n2;
+        // eqs. 8-11: h = w + lambda e/n^2 X, then projection onto the bounds.
+        a_new = clamp(a + p.lambda_a * g * dz_k, bd.a_lo, bd.a_hi);
+        b_new = sign * clamp(b + p.lambda_b * g * du_k, bd.b_lo, bd.b_hi);
+        c_new = affine ? clamp(c + p.lambda_c * g * p.c_scale, bd.c_lo, bd.c_hi) : 0.0;
+      }
+      // clamp() passes NaN through: a NaN estimate must never be stored.
+      if (!is_finite(e) || !is_finite(a_new) || !is_finite(b_new) || !is_finite(c_new)) {
+        r.numeric_fault = true;
+        return r;
+      }
+      s->a[k] = a_new;
+      s->b[k] = b_new;
+      if (affine) s->c[k] = c_new;
+      mirror_shared(p, s);
+      r.adapted = static_cast<uint8_t>(closed + 1);
+      r.pred_error = e;
     }
-    s->a[k] = a_new;
-    s->b[k] = b_new;
-    if (affine) s->c[k] = c_new;
-    mirror_shared(p, s);
-    r.adapted = static_cast<uint8_t>(closed + 1);
-    r.pred_error = e;
+  } else if (kalman) {
+    // No prediction to weigh the measurement against: take it as it is.
+    s->kf_var = p.kf_r_sd * p.kf_r_sd;
   }
+  r.dz_est = dz_est;
 
   // Deadbeat (Sec. 3.2): choose dU so that the model predicts dz(k+1) = 0.
   //   delta:  dU = -(a/b) dz          affine:  dU = -(a dz + c s)/b
+  // (dz is the Kalman estimate with meas_filter = 1.)
   const int k = storage_of(p, opened);
   const double sign = b_sign_of(p, opened);
   const double a = s->a[k];
@@ -119,8 +221,8 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
     r.numeric_fault = true;
     return r;
   }
-  double du = -(a / b) * dz;
-  if (affine) du = -(a * dz + s->c[k] * p.c_scale) / b;
+  double du = -(a / b) * dz_est;
+  if (affine) du = -(a * dz_est + s->c[k] * p.c_scale) / b;
   const double u0 = u0_of(p, opened);
   if (!is_finite(dz) || !is_finite(du) || !is_finite(u0 + du)) {
     r.numeric_fault = true;
@@ -130,7 +232,7 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
   r.u_applied = clamp(clamp(r.u_cmd, p.u_min, p.u_max), -p.torque_limit, p.torque_limit);
   r.acted = true;
   // The regressor uses the torque actually applied, not the one asked for.
-  s->pending = {true, static_cast<uint8_t>(opened), dz, r.u_applied - u0};
+  s->pending = {true, static_cast<uint8_t>(opened), dz_est, r.u_applied - u0};
   return r;
 }
 

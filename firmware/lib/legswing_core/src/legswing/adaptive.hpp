@@ -26,18 +26,25 @@ struct Pending {
   double du;      ///< dU(k) = U_applied(k) - U0 of that model (N*m)
 };
 
+// RLS covariance of one stored parameter set, over w = [a, b, c] (row-major
+// 3x3; the delta formulation uses the top-left 2x2).
+constexpr int kRlsN = 3;
+
 struct AdaptState {
   double a[3];  ///< current a-hat of each model (2Ad: a[2] mirrors a[1])
   double b[3];  ///< current b-hat (2Ad: b[2] = -b[1])
   double c[3];  ///< current c-hat, affine formulation only (2Ad: c[2] = c[1])
-  Pending pending;
+  double cov[3][kRlsN * kRlsN];  ///< law = RLS: P of each stored set (2Ad: cov[1])
+  double kf_var;  ///< meas_filter = Kalman: variance of pending.dz's estimate (z^2)
+  Pending pending;  ///< with the Kalman filter, pending.dz is the filtered dz
 };
 
 struct EventResult {
   bool acted;         ///< this event opened a new interval and set a pulse
   uint8_t adapted;    ///< 1..3: model number adapted at this event, 0: none
   double pred_error;  ///< e(k) of eq. 2 if adapted, else 0
-  double dz;          ///< z - z0 at this event
+  double dz;          ///< z - z0 at this event, as measured
+  double dz_est;      ///< the dz the law acted on: dz, or its Kalman estimate
   double u_cmd;       ///< torque asked for, U0 + dU (N*m), 0 if !acted
   double u_applied;   ///< after saturation to [u_min, u_max] and the limit
   bool numeric_fault; ///< a result was non-finite or a divisor too near 0:

@@ -133,7 +133,7 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   // start as a rising crossing with the current speed: the law then sees
   // dz = z - z0 and kicks the pendulum with its own deadbeat pulse.
   if (s->mode == kModeRunning) {
-    EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, false};
+    EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, 0.0, false};
     if (crossing.direction != 0) {
       s->start_pending = false;
       r = on_event(p, &s->adapt, crossing.direction, out->z);

@@ -67,7 +67,7 @@ bool inside(double x, double lo, double hi) { return x >= lo && x <= hi; }
 
 ParamStatus validate(const Params& p) {
   if (p.variant > kVariant2Mo2Me2Ad || p.adaptive > 1 || p.perf > kPerfOmega ||
-      p.formulation > kFormulationAffine) {
+      p.formulation > kFormulationAffine || p.law > kLawRls || p.meas_filter > kMeasKalman) {
     return kParamBadEnum;
   }
   if (!all_finite(p)) return kParamNonFinite;
@@ -76,6 +76,9 @@ ParamStatus validate(const Params& p) {
     return kParamLambda;
   }
   if (!(p.eps > 0.0) || !(p.c_scale > 0.0)) return kParamEps;
+  // The RLS trace bound must admit the initial covariance (its own range,
+  // like every other scale of the laws, is the table's).
+  if (!(p.rls_p_max >= p.rls_p0)) return kParamEps;
   if (!(p.t_s > 0.0)) return kParamPulse;
   for (int i = 0; i < 3; ++i) {
     const ModelView m = model_view(p, i);

@@ -75,11 +75,21 @@ namespace legswing {
   X(theta_arm, D, 0.05, 0.001, 1.0, "rad", "event hysteresis: |theta| must exceed this between events") \
   X(theta_max, D, 2.0, 0.1, 3.0, "rad", "|theta| above this is a latched sensor fault (well below pi)") \
   X(omega_max, D, 40.0, 0.1, 100.0, "rad/s", "|omega| above this is a sensor fault")                 \
-  X(stale_timeout, D, 0.05, 0.001, 0.5, "s", "no fresh IMU sample for this long is a fault")
+  X(stale_timeout, D, 0.05, 0.001, 0.5, "s", "no fresh IMU sample for this long is a fault")  \
+  X(law, U8, 0, 0, 1, "-", "adaptation: 0 = normalised gradient (paper, eqs. 8-11), 1 = RLS")       \
+  X(rls_forget, D, 0.95, 0.5, 1.0, "-", "RLS forgetting factor")                                     \
+  X(rls_p0, D, 10.0, 1e-6, 1e6, "-", "RLS: initial covariance P = p0*I")                            \
+  X(rls_p_max, D, 30.0, 1e-6, 1e9, "-", "RLS: trace(P) is scaled back to this (>= rls_p0)")          \
+  X(meas_filter, U8, 0, 0, 1, "-", "event measurement: 0 = raw, 1 = scalar Kalman filter")           \
+  X(kf_r_sd, D, 0.1, 0.001, 1000.0, "z", "Kalman: sd of the noise on measured z")                    \
+  X(kf_q_sd, D, 0.05, 0.0, 1000.0, "z", "Kalman: sd of the per-swing model error")                   \
+  X(kf_gate, D, 1.5, 0.001, 1000.0, "-", "Kalman: innovation above gate*sd resets to the measurement")
 
 enum Variant : uint8_t { kVariant1Mo1Me1Ad = 0, kVariant2Mo2Me1Ad = 1, kVariant2Mo2Me2Ad = 2 };
 enum Perf : uint8_t { kPerfEnergy = 0, kPerfOmega = 1 };
 enum Formulation : uint8_t { kFormulationDelta = 0, kFormulationAffine = 1 };
+enum Law : uint8_t { kLawGradient = 0, kLawRls = 1 };
+enum MeasFilter : uint8_t { kMeasRaw = 0, kMeasKalman = 1 };
 
 struct Params {
 #define LEGSWING_PARAM_FIELD_D(name) double name;
@@ -95,10 +105,10 @@ struct Params {
 enum ParamStatus : uint8_t {
   kParamOk = 0,
   kParamBusy = 1,            // a trial is running: parameters cannot change
-  kParamBadEnum = 2,         // variant, perf, formulation or adaptive out of range
+  kParamBadEnum = 2,         // variant, perf, formulation, adaptive, law or meas_filter out of range
   kParamNonFinite = 3,       // some double is NaN or infinite
   kParamLambda = 4,          // a learning rate outside (0, 2)
-  kParamEps = 5,             // eps <= 0 or c_scale <= 0
+  kParamEps = 5,             // eps <= 0, c_scale <= 0 or rls_p_max < rls_p0
   kParamPulse = 6,           // t_s <= 0
   kParamUnordered = 7,       // some lower bound above its upper bound
   kParamBIncludesZero = 8,   // a b interval contains 0 (b must keep one sign)

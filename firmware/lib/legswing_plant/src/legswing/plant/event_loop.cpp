@@ -64,7 +64,7 @@ int64_t steps_for(double length, double step) {
 
 EventRunResult run_event_loop(const Pendulum& plant, const Params& params,
                               const EventRunConfig& config, double* error_pct) {
-  EventRunResult result = {0, 0, false, 0};
+  EventRunResult result = {0, 0, false, 0, 0, 0.0};
   AdaptState state;
   adapt_reset(&state, params);
   double t = 0.0;
@@ -88,6 +88,8 @@ EventRunResult run_event_loop(const Pendulum& plant, const Params& params,
     if (r.acted) {
       // A new pulse replaces any pulse still running, as in core.cpp.
       torque = r.u_applied;
+      ++result.pulses;
+      result.abs_torque = result.abs_torque + (torque < 0.0 ? -torque : torque);
       pulse_end = t + params.t_s;
     }
     const int8_t expect = static_cast<int8_t>(-direction);

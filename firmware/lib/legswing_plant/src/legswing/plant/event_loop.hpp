@@ -38,6 +38,8 @@ struct EventRunResult {
   int32_t events;    ///< events of both directions
   bool stopped;      ///< the pendulum stopped swinging before the end
   int64_t steps;      ///< integrator steps (crossing refinements not counted)
+  int32_t pulses;     ///< pulses applied (the last event's is not: the run ends there)
+  double abs_torque;  ///< sum of |U applied| over those pulses (N*m): the torque used
 };
 
 // Run one closed loop; error_pct[k] = 100 (z_k - z0) / z0 at rising event k

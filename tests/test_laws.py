@@ -1,0 +1,169 @@
+"""Issue 15's laws (RLS, the Kalman filter on the event measurement) in the core.
+
+Expected values: the Python reference bit for bit (the C++ through the
+binding), and the behaviour the laws are for, measured on an exactly affine
+per-swing plant where the answer is known.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from legswing import _native
+from legswing.host.twin.twin import TwinOptions, build_setup, run_twin
+from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
+from legswing.sim.reference.params import Params, ParamStatus, param_values, validate
+from legswing.sim.synthetic import swinging_stream
+from tests.test_equivalence import valid_params
+from tests.test_qemu_replay import assert_three_agree
+
+
+def _reference_rows(p: Params, directions: list[int], zs: list[float]) -> list[tuple]:
+    s = AdaptState()
+    adapt_reset(s, p)
+    rows = []
+    for d, z in zip(directions, zs):
+        r = on_event(p, s, d, z)
+        rows.append((r.acted, r.adapted, r.pred_error, r.dz, r.u_cmd, r.u_applied,
+                     s.a[0], s.b[0], s.c[0], s.a[1], s.b[1], s.c[1], s.a[2], s.b[2], s.c[2],
+                     r.numeric_fault))
+    return rows
+
+
+def _bits(row: tuple) -> tuple:
+    return tuple(x.hex() if isinstance(x, float) else x for x in row)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(params=valid_params(), seed=st.integers(0, 2**32 - 1), n=st.integers(1, 80))
+def test_event_law_bit_exact(params: Params, seed: int, n: int) -> None:
+    """Random laws, filters and event sequences: every output and estimate, bit for bit."""
+    rng = np.random.default_rng(seed)
+    directions = [1 if (k % 2 == 0 or rng.random() < 0.1) else -1 for k in range(n)]
+    zs = (params.z0 * (1.0 + rng.normal(0.0, rng.choice([0.0, 0.01, 0.3]), n))).tolist()
+    native = _native.event_sequence(param_values(params), directions, zs)
+    ref = _reference_rows(params, directions, zs)
+    assert [_bits(tuple(r)) for r in native] == [_bits(r) for r in ref]
+
+
+def test_validation_of_the_new_rows() -> None:
+    cases = {
+        "law": (2, ParamStatus.BAD_ENUM),
+        "meas_filter": (2, ParamStatus.BAD_ENUM),
+        "rls_forget": (0.4, ParamStatus.RANGE),
+        "rls_p0": (0.0, ParamStatus.RANGE),
+        "rls_p_max": (1.0, ParamStatus.EPS),  # below rls_p0 = 10
+        "kf_r_sd": (0.0, ParamStatus.RANGE),
+        "kf_q_sd": (-1e-3, ParamStatus.RANGE),
+        "kf_gate": (0.0, ParamStatus.RANGE),
+    }
+    for name, (value, status) in cases.items():
+        p = dataclasses.replace(Params(), **{name: value})
+        assert validate(p) == status, name
+        assert _native.validate(param_values(p)) == int(status), name
+
+
+def _affine_run(p: Params, a: float, b: float, drift: float, dz0: float, n: int,
+                noise: np.ndarray | None = None) -> np.ndarray:
+    """1Mo on the exact per-swing model dz' = a dz + b dU + drift; true dz per period."""
+    s = AdaptState()
+    adapt_reset(s, p)
+    dz = dz0
+    out = []
+    for k in range(n):
+        out.append(dz)
+        seen = dz + (0.0 if noise is None else float(noise[k]))
+        r = on_event(p, s, 1, p.z0 + seen)
+        dz = a * dz + b * (r.u_applied - p.u0) + drift
+    return np.array(out)
+
+
+BOX = dict(a1_lo=0.79, a1_hi=1.0, b1_lo=0.09, b1_hi=0.31, c1_lo=-1.0, c1_hi=0.1)
+
+
+def test_rls_identifies_an_affine_plant_the_gradient_law_does_not_settle_as_fast() -> None:
+    """a = 0.85, b = 0.28 (b near the box's top: the published b1 = 0.1546 is half)."""
+    base = dataclasses.replace(Params(), **BOX)
+    rls = _affine_run(dataclasses.replace(base, law=1), 0.85, 0.28, -0.8, 0.3 * base.z0, 12)
+    grad = _affine_run(base, 0.85, 0.28, -0.8, 0.3 * base.z0, 12)
+    rel_rls = np.abs(rls) / base.z0
+    rel_grad = np.abs(grad) / base.z0
+    assert (rel_rls[4:] < 0.02).all(), rel_rls
+    assert rel_rls[-1] < 2e-3
+    assert rel_grad[4:].max() > 0.02  # the paper's law is still outside 2 % then
+
+
+def test_kalman_filter_goes_below_the_deadbeat_floor() -> None:
+    """Noise sd r on z: the deadbeat floor is a r; the filtered law must beat it."""
+    base = dataclasses.replace(Params(), law=1, **BOX)
+    r = 0.1
+    noise = r * np.random.default_rng(3).standard_normal(400)
+    raw = _affine_run(base, 0.95, 0.16, -0.46, 0.3 * base.z0, 400, noise)
+    kf = _affine_run(dataclasses.replace(base, meas_filter=1, kf_r_sd=r), 0.95, 0.16, -0.46,
+                     0.3 * base.z0, 400, noise)
+    floor = 0.95 * r
+    rms_raw = math.sqrt(float(np.mean(raw[20:] ** 2)))
+    rms_kf = math.sqrt(float(np.mean(kf[20:] ** 2)))
+    assert 0.75 * floor < rms_raw < 1.3 * floor, (rms_raw, floor)
+    assert rms_kf < 0.8 * floor, (rms_kf, floor)
+
+
+def test_rls_covariance_stays_bounded_while_the_loop_holds_still() -> None:
+    """At the fixed point phi keeps one direction; the trace bound stops the wind-up."""
+    p = dataclasses.replace(Params(), law=1, rls_forget=0.5, rls_p_max=50.0, **BOX)
+    s = AdaptState()
+    adapt_reset(s, p)
+    for _ in range(500):
+        on_event(p, s, 1, p.z0)
+    trace = s.cov[0][0] + s.cov[0][4] + s.cov[0][8]
+    assert trace <= 50.0 * (1.0 + 1e-12)
+    assert all(math.isfinite(x) for x in s.cov[0])
+
+
+def test_laws_bit_exact_on_the_cortex_m7_under_qemu() -> None:
+    """Each law and filter, tick level, on the Cortex-M7 build: the reference's bits."""
+    stream = swinging_stream(6000, seed=7, amplitude=1.1, period_s=0.8, noise=0.01)
+    for law, meas_filter, variant in ((1, 0, 0), (1, 1, 1), (0, 1, 2), (1, 1, 2)):
+        p = dataclasses.replace(Params(), variant=variant, law=law, meas_filter=meas_filter, **BOX)
+        out = assert_three_agree(p, stream, f"law {law} filter {meas_filter} variant {variant}")
+        assert (out["adapted"] != 0).sum() > 5  # the law ran, not just the start
+
+
+def test_twin_default_law_holds_the_band_sooner_than_the_papers(tmp_path: Path) -> None:
+    """The twin's default (rls-kf, box bounds) against its --law gradient (the paper's law)."""
+    new = run_twin(TwinOptions(seed=0), tmp_path / "new")
+    paper = run_twin(TwinOptions(seed=0, law="gradient"), tmp_path / "paper")
+    assert new.verify_ok and paper.verify_ok
+    assert new.settle_swing[2.0] is not None and new.settle_swing[2.0] <= 5
+    assert paper.settle_swing[2.0] is None or paper.settle_swing[2.0] > 10
+    assert new.mean_abs_error_last10_pct is not None and paper.mean_abs_error_last10_pct is not None
+    assert new.mean_abs_error_last10_pct < 0.6  # the deadbeat floor is 0.54 % (docs/laws.md)
+    assert new.mean_abs_error_last10_pct < paper.mean_abs_error_last10_pct
+
+
+def test_twin_rig_with_the_new_law_widens_b() -> None:
+    setup = build_setup(TwinOptions(plant="rig"))
+    assert setup.params.law == 1 and setup.params.meas_filter == 1 and setup.params.b1_hi == 1.0
+    assert build_setup(TwinOptions(plant="rig", law="gradient")).params.b1_hi == 0.3
+
+
+def test_a_non_finite_step_is_a_numeric_fault_for_the_new_laws() -> None:
+    """A non-finite measurement (the law's own guard, behind the core's sensor checks):
+    nothing stored, no pulse, the fault flag set, in both implementations."""
+    for law, meas_filter in ((1, 0), (1, 1), (0, 1)):
+        p = dataclasses.replace(Params(), law=law, meas_filter=meas_filter, **BOX)
+        s = AdaptState()
+        adapt_reset(s, p)
+        on_event(p, s, 1, 1.3 * p.z0)
+        before = (list(s.a), list(s.b), list(s.c))
+        r = on_event(p, s, 1, math.inf)
+        assert r.numeric_fault and not r.acted
+        assert (list(s.a), list(s.b), list(s.c)) == before
+        native = _native.event_sequence(param_values(p), [1, 1], [1.3 * p.z0, math.inf])
+        assert native[1][-1] is True and native[1][0] is False
