@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 
 from legswing.host.errors import UserError
+from legswing.host.target.build import TargetError
+from legswing.host.twin.backends import TARGETS
+from legswing.host.twin.qemu_device import QemuSihError
 from legswing.host.twin.twin import PLANTS, SPEEDS, TwinError, TwinOptions, format_result, run_twin
 from legswing.sim.reference.params import VARIANT_NAMES
 
@@ -30,6 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--speed", choices=SPEEDS, default="max",
                    help="max: as fast as possible; realtime: paced to the wall clock")
     p.add_argument("--seed", type=int, default=0, help="IMU noise seed")
+    p.add_argument("--target", choices=TARGETS, default="native",
+                   help="native: the SIH firmware (C++ plant + IMU model) in the binding; qemu: "
+                   "the same SIH image on QEMU's Cortex-M7 (same ticks.csv); odrive: the rig "
+                   "firmware with a byte-level simulated ODrive and the Python plant")
     p.add_argument("--noise", type=float,
                    help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
     p.add_argument("--out", type=Path, default=Path("runs"),
@@ -40,10 +47,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 def _main(args: argparse.Namespace) -> int:
     opts = TwinOptions(variant=args.variant, plant=args.plant, mass=args.mass,
                        damping=args.damping, swings=args.swings, speed=args.speed,
-                       seed=args.seed, adaptive=args.adaptive, noise=args.noise)
+                       seed=args.seed, adaptive=args.adaptive, noise=args.noise,
+                       target=args.target)
     try:
         result = run_twin(opts, args.out, progress=sys.stderr)
-    except TwinError as exc:
+    except (TwinError, QemuSihError, TargetError) as exc:
         raise UserError(str(exc)) from None
     print(format_result(result))
     return 0 if result.verify_ok else 1

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from legswing.host.device.identity import describe as describe_identity
 from legswing.host.device.port import DEFAULT_BAUD, Link
 from legswing.host.device.relay import RelayServer, is_estop
 from legswing.host.record.recorder import Recorder, RecordError
@@ -174,6 +175,9 @@ def log(
     try:
         with sigterm_as_interrupt():
             hs = handshake(link, seqs, handshake_timeout)
+            if status is not None:
+                status.write(describe_identity(hs.identity) + "\n")
+                status.flush()
             run = create_run_dir(out)
             if run_file is not None:
                 write_json_atomic(run_file, {"run": str(run)})

@@ -1,19 +1,23 @@
 """The twin: the firmware's own loop swinging a simulated pendulum, logged through a pty.
 
-The device is ``legswing._native.Firmware``: the firmware's app loop (core,
-protocol, command parser, ODrive driver) compiled natively, with simulated
-IMU, USB link, clock and ODrive behind the interfaces the Teensy uses. It
-is stepped in lockstep with a plant from ``sim/``; time is simulated, never
-read from the wall clock. Its telemetry bytes go into a pseudo-terminal,
-where an ordinary ``legswing log`` process records them, and the parameter
-and start/stop commands travel the way a user's would: through the
-logger's relay socket, the pty, and the firmware's command parser.
+The device is one of three backends (backends.py): ``native`` (default),
+the SIH firmware (the App with the C++ plant and IMU model behind its
+interfaces, firmware/lib/legswing_sih) in ``legswing._native``; ``qemu``,
+the same SIH firmware cross-compiled for the Cortex-M7 and run under QEMU
+(qemu_device.py); ``odrive``, the rig firmware's App with a byte-level
+simulated ODrive stepped against sim/'s Python plant and IMU model. Time is
+simulated, never read from the wall clock. The device's telemetry bytes go
+into a pseudo-terminal, where an ordinary ``legswing log`` process records
+them, and the parameter and start/stop commands travel the way a user's
+would: through the logger's relay socket, the pty, and the firmware's
+command parser.
 
 Determinism: while the twin talks to the host, simulated time advances only
 when a host frame arrives (one frame per tick), so every command reaches the
 firmware at the same tick in every run. The same options and seed therefore
 give the same device bytes (``raw.bin``) and, at ``--speed max`` (logged
-without host times), the same ``ticks.csv``.
+without host times), the same ``ticks.csv``; ``native`` and ``qemu`` give the
+same ``ticks.csv`` as each other (docs/sih.md).
 """
 
 from __future__ import annotations
@@ -41,11 +45,21 @@ import numpy as np
 from legswing.host.device import relay as control
 from legswing.host.device.commands import CommandError, await_relay_reply
 from legswing.host.device.param_plan import plan_changes
+from legswing.host.target.build import TargetError
+from legswing.host.twin.backends import (
+    TARGETS,
+    Backend,
+    NativeSih,
+    OdriveSim,
+    QemuSihBackend,
+    sih_block,
+)
+from legswing.host.twin.qemu_device import QemuSihError
 from legswing.host.wire import codec as P
-from legswing.sim.imu import ImuConfig, ImuModel
+from legswing.sim.imu import ImuConfig
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum
-from legswing.sim.plant import TICK_S, RigConfig
+from legswing.sim.plant import RigConfig
 from legswing.sim.reference.params import (
     VARIANT_NAMES,
     Params,
@@ -67,11 +81,7 @@ STOP_TAIL_TICKS = 100
 HOST_QUIET_S = 0.3  # no host frame for this long: the host's handshake is over
 REPLY_TIMEOUT_S = 5.0
 MAX_SIM_S_PER_SWING = 10.0
-SUBSTEPS = 10  # RK4 steps per 1 ms tick, as sim.plant.TickPlant
 
-
-# Bytes the device's USB link holds (bindings/firmware.cpp SimHostLink::kRxCap).
-_DEVICE_RX_BYTES = 4096
 
 class TwinError(RuntimeError):
     """The twin could not run; the message says why."""
@@ -89,6 +99,7 @@ class TwinOptions:
     adaptive: bool = True
     noise: float | None = None  # IMU noise scale (1 = the rig's BNO055 model)
     params: dict[str, Any] = field(default_factory=dict)  # overrides, by name
+    target: str = "native"  # native | qemu | odrive (backends.py)
 
 
 @dataclass(frozen=True)
@@ -140,6 +151,8 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
         raise TwinError(f"unknown variant {opts.variant!r}; choose from {', '.join(VARIANT_NAMES)}")
     if opts.swings < 1:
         raise TwinError("--swings must be at least 1")
+    if opts.target not in TARGETS:
+        raise TwinError(f"unknown target {opts.target!r}; choose from {', '.join(TARGETS)}")
     for name, value in (("--mass", opts.mass), ("--damping", opts.damping), ("--noise", opts.noise)):
         if value is not None and not (math.isfinite(value) and value >= 0.0):
             raise TwinError(f"{name} must be a finite number >= 0, got {value}")
@@ -185,31 +198,29 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
 
 
 class _Device:
-    """The firmware binding, the plant and the IMU, and the pty's master end."""
+    """The firmware backend (native, qemu or odrive) and the pty's master end."""
 
-    def __init__(self, setup: TwinSetup, master: int, realtime: bool) -> None:
-        from legswing import _native  # type: ignore[attr-defined]  # compiled extension
-
-        self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
-                                   build_flags=_build_flags())
-        cfg = self.fw.config()
-        self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
-        self.one_way = setup.one_way
-        # The plant in C++ (legswing_plant: TickPlant's RK4 with the libm-free
-        # sine), one call per tick; verify does not depend on the plant's bits.
-        pend = setup.pendulum
-        self.plant = _native.TickPlant(pend.inertia, pend.gravity_moment, pend.damping,
-                                       pend.stiffness, *setup.initial, TICK_S, SUBSTEPS)
-        self.imu = ImuModel(setup.imu)
+    def __init__(self, setup: TwinSetup, master: int, realtime: bool, target: str = "native") -> None:
+        if target == "native":
+            self.backend: Backend = NativeSih(sih_block(setup), _build_flags())
+        elif target == "qemu":
+            try:
+                self.backend = QemuSihBackend(sih_block(setup))
+            except (TargetError, QemuSihError) as exc:
+                raise TwinError(f"--target qemu: {exc}") from None
+        elif target == "odrive":
+            self.backend = OdriveSim(setup, _build_flags())
+        else:
+            raise TwinError(f"unknown target {target!r}; choose from {', '.join(TARGETS)}")
         self.master = master
         self.realtime = realtime
-        self.held = True  # the plant waits at its initial state until the trial starts
         self.tick_count = 0
         self.rx = bytearray()  # host bytes not yet handed to the firmware
-        # Swings are counted from the telemetry the firmware sends, as a user
-        # watching the stream would count them, not from its memory.
+        # Swings and frames are counted from the telemetry the firmware sends,
+        # as a user watching the stream would count them, not from its memory.
         self.telemetry = P.FrameDecoder()
         self.rising_events = 0
+        self.frames_sent = 0
         self.loop_seconds = 0.0  # time spent in free_run's ticks
         self._pace_origin: tuple[float, int] | None = None
 
@@ -218,21 +229,16 @@ class _Device:
     def sim_seconds(self) -> float:
         return self.tick_count * 1e-3
 
-    def step(self, host_bytes: bytes = b"") -> None:
-        """One 1 kHz tick: IMU -> firmware -> ODrive -> plant."""
-        k = self.tick_count
-        sample = self.imu.read(k, self.plant.theta, self.plant.omega)
-        imu = (sample.theta, sample.omega) if sample.fresh else None
-        t_us = (1000 * (k + 1)) & 0xFFFFFFFF
-        tx, motor_torque, _sent = self.fw.tick(t_us, imu=imu, rx=host_bytes)
+    def release(self) -> None:
+        """The trial has started: the plant swings from now on."""
+        self.backend.release()
+
+    def step(self, host_bytes: bytes = b"", ticks: int = 1) -> None:
+        """``ticks`` 1 kHz ticks, ``host_bytes`` arriving before the first."""
+        tx = self.backend.run(host_bytes, ticks)
         self._write(tx)
-        joint = self.gear * motor_torque
-        if self.one_way and joint < 0.0:
-            joint = 0.0  # a cable cannot push
-        if not self.held:
-            self.plant.step(joint)
         self._count_swings(tx)
-        self.tick_count += 1
+        self.tick_count += ticks
         if self.realtime:
             self._pace()
 
@@ -241,8 +247,10 @@ class _Device:
         if not tx:
             return
         for msg in self.telemetry.feed(tx):
-            if isinstance(msg, P.Telemetry) and msg.mode == P.Mode.RUNNING:
-                self.rising_events += sum(1 for d in msg.decisions if d.event == 1)
+            if isinstance(msg, P.Telemetry):
+                self.frames_sent += 1
+                if msg.mode == P.Mode.RUNNING:
+                    self.rising_events += sum(1 for d in msg.decisions if d.event == 1)
 
     def _pace(self) -> None:
         now = time.monotonic()
@@ -258,14 +266,20 @@ class _Device:
         """Ticks without waiting for the host (its bytes still reach the firmware).
 
         USB flow control: the pty is read only while the device's link has
-        room (the binding holds 4 KiB, as the Teensy does), so what the host
-        wrote and the device has not taken stays in the pty, where the logger
-        can still discard it (tcflush) ahead of an e-stop.
+        room (4 KiB, as the Teensy's), so what the host wrote and the device
+        has not taken stays in the pty, where the logger can still discard it
+        (tcflush) ahead of an e-stop. The pty is read before every tick, or,
+        for a backend that runs in batches (qemu: one round trip per batch),
+        before every batch; runs in which the host speaks only through the
+        twin's commands do not depend on it.
         """
         t0 = time.perf_counter()
-        for _ in range(ticks):
-            room = _DEVICE_RX_BYTES if self.fw.rx_waiting() == 0 else 0
-            self.step(self._read_available(room))
+        batch = self.backend.batch
+        while ticks > 0:
+            n = min(batch, ticks)
+            room = self.backend.rx_room if self.backend.rx_waiting() == 0 else 0
+            self.step(self._read_available(room), n)
+            ticks -= n
         self.loop_seconds += time.perf_counter() - t0
 
     # -- the pty ----------------------------------------------------------
@@ -386,7 +400,7 @@ def _pending_input(slave: int) -> int:
     return int(struct.unpack("i", buf)[0])
 
 
-def _stop_logger(logger: subprocess.Popen[str], slave: int) -> str:
+def _stop_logger(logger: subprocess.Popen[str], slave: int) -> tuple[str, str]:
     deadline = time.monotonic() + 10.0
     while _pending_input(slave) > 0 and time.monotonic() < deadline:
         time.sleep(0.02)  # let the logger read everything the firmware sent
@@ -399,7 +413,7 @@ def _stop_logger(logger: subprocess.Popen[str], slave: int) -> str:
         raise TwinError("the logger did not stop within 15 s") from None
     if logger.returncode != 0:
         raise TwinError(f"legswing log failed: {err.strip() or out.strip()}")
-    return out
+    return out, err
 
 
 def _run_path(run_file: Path) -> Path:
@@ -411,7 +425,11 @@ def _run_path(run_file: Path) -> Path:
 
 
 def _set_params(dev: _Device, port: str, target: Params) -> None:
-    for name, value in plan_changes(params_from_values(dev.fw.params()), target):
+    """Read the firmware's parameters over the link, then set the ones that differ."""
+    now = dev.command(port, P.GetAllParams())
+    if not isinstance(now, P.ParamAll):
+        raise TwinError(f"the firmware did not send its parameters: {now}")
+    for name, value in plan_changes(params_from_values(list(now.values)), target):
         reply = dev.command(port, P.SetParam(id=P.param_id(name), value=value))
         if not isinstance(reply, P.ParamValue) or reply.status != P.ParamStatus.OK:
             raise TwinError(f"the firmware rejected {name} = {value!r}: {reply}")
@@ -442,10 +460,16 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                realtime: bool, wall0: float, plotter: _Plotter) -> TwinResult:
     with _pty() as (master, slave, port), tempfile.TemporaryDirectory(prefix="legswing-twin-") as tmp:
         run_file = Path(tmp) / "run.json"
-        logger = _start_logger(port, out, realtime, run_file)
+        # The device first (QEMU takes a moment): the logger's handshake
+        # must be answered at once, or its retries would add host frames.
+        dev = _Device(setup, master, realtime, opts.target)
         try:
-            dev = _Device(setup, master, realtime)
-            _progress(progress, f"twin: {setup.description}; {opts.variant}"
+            logger = _start_logger(port, out, realtime, run_file)
+        except BaseException:
+            dev.backend.close()
+            raise
+        try:
+            _progress(progress, f"twin ({opts.target}): {setup.description}; {opts.variant}"
                       f"{'' if opts.adaptive else ' (non-adaptive)'}; logging {port}")
             # Nothing ticks before the logger speaks: pyserial discards what
             # arrives before it opens the port, and the log must start at seq 0.
@@ -461,7 +485,7 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
             reply = dev.command(port, P.Start())
             if not isinstance(reply, P.Ack) or reply.status != P.CommandStatus.OK:
                 raise TwinError(f"the firmware refused Start: {reply}")
-            dev.held = False
+            dev.release()
             limit = int(opts.swings * MAX_SIM_S_PER_SWING * 1000)
             start_tick = dev.tick_count
             shown = -1
@@ -472,13 +496,18 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                     _progress(progress, f"  swing {shown}/{opts.swings} at t = {dev.sim_seconds:.1f} s")
             dev.command(port, P.Stop())
             dev.free_run(STOP_TAIL_TICKS)
-            _stop_logger(logger, slave)
+            _, logged = _stop_logger(logger, slave)
+            for line in logged.splitlines():
+                if line.startswith("device:"):  # what the logger says the firmware is
+                    _progress(progress, "logger: " + line)
             run = _run_path(run_file)
         except BaseException:
             if logger.poll() is None:
                 logger.kill()
                 logger.wait()
             raise
+        finally:
+            dev.backend.close()
     result = _summarise(run, dev, plotter)
     # The real-time factor over the whole run: recording, verify and plots too.
     result = dataclasses.replace(result, wall_seconds=time.monotonic() - wall0,
@@ -506,7 +535,7 @@ def _summarise(run: Path, dev: _Device, plotter: _Plotter) -> TwinResult:
         settle_swing=settle,
         final_error_pct=float(errors[-1]) if len(errors) else None,
         mean_abs_error_last5_pct=float(np.mean(np.abs(errors[-5:]))) if len(errors) else None,
-        frames_sent=int(dev.fw.counters()["telemetry_sent"]),
+        frames_sent=dev.frames_sent,
         frames=int(counters.get("telemetry_frames", 0)),
         dropped=int(counters.get("dropped_frames", 0)),
         damaged=int(counters.get("bad_frames", 0)),

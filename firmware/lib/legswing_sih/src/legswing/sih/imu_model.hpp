@@ -1,0 +1,58 @@
+// The simulated BNO055 of the SIH build: sim/imu.py's model in C++.
+//
+// The fused output arrives every period_ticks ticks (100 Hz at the 1 kHz
+// tick) and is held in between; each fresh sample is the true state
+// latency_ticks ago plus seeded Gaussian noise (random.hpp: one polar pair
+// per sample, the first deviate for theta, the second for omega). The same
+// structure as ImuModel.read, but its own noise stream (xoshiro256** +
+// polar, not numpy's PCG64 + ziggurat), so that the ARM image and the host
+// build draw the same bits: see docs/sih.md.
+#pragma once
+
+#include <stdint.h>
+
+#include "legswing/sih/random.hpp"
+
+namespace legswing {
+namespace sih {
+
+constexpr uint32_t kMaxLatencyTicks = 32;
+
+struct ImuModelConfig {
+  uint32_t period_ticks;   ///< ticks per fused sample (10 = 100 Hz at 1 kHz), >= 1
+  uint32_t latency_ticks;  ///< 0 .. kMaxLatencyTicks
+  double theta_noise_sd;   ///< rad
+  double omega_noise_sd;   ///< rad/s
+  double theta_bias;       ///< rad
+  uint64_t seed;
+};
+
+struct ImuSample {
+  double theta;  ///< rad
+  double omega;  ///< rad/s
+  bool fresh;    ///< a new fused sample this tick
+};
+
+// period >= 1, latency in range, finite non-negative sds, finite bias.
+bool imu_config_valid(const ImuModelConfig& c);
+
+class ImuModel {
+ public:
+  explicit ImuModel(const ImuModelConfig& config);
+
+  // The sample the firmware reads at `tick` (0, 1, ... in order) given the
+  // true state now.
+  ImuSample read(uint32_t tick, double theta, double omega);
+
+ private:
+  ImuModelConfig cfg_;
+  Xoshiro256 rng_;
+  double hist_theta_[kMaxLatencyTicks + 1];
+  double hist_omega_[kMaxLatencyTicks + 1];
+  uint32_t hist_len_;   ///< entries filled, <= latency + 1
+  uint32_t hist_head_;  ///< index of the oldest entry
+  ImuSample held_;
+};
+
+}  // namespace sih
+}  // namespace legswing

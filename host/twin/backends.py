@@ -1,0 +1,145 @@
+"""The twin's devices: what runs the firmware while the twin drives its clock.
+
+Each backend ticks the firmware ``n`` times with host bytes arriving before
+the first tick and returns the bytes it sent to the host:
+
+- ``native``: the SIH firmware (firmware/lib/legswing_sih: the App with the
+  C++ plant and IMU model) compiled into ``legswing._native``;
+- ``qemu``: the same SIH firmware cross-compiled for the Cortex-M7 and run
+  under QEMU (:mod:`legswing.host.twin.qemu_device`);
+- ``odrive``: the rig firmware's App with the byte-level simulated ODrive
+  (``legswing._native.Firmware``), stepped against the Python plant
+  (sim/plant.py) and IMU model (sim/imu.py): the motor-driver path, which
+  the SIH builds compile out.
+
+``native`` and ``qemu`` run the same code from the same setup block, so the
+same options give the same bytes (docs/sih.md).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+from legswing.host.twin.sih_setup import pack_setup
+from legswing.sim.imu import ImuModel
+from legswing.sim.plant import TickPlant
+
+if TYPE_CHECKING:
+    from legswing.host.twin.twin import TwinSetup
+
+TARGETS = ("native", "qemu", "odrive")
+
+
+# Bytes the device's host link holds (the Teensy's USB buffer; the SIH
+# HostLink::kRxCap and bindings/firmware.cpp's SimHostLink::kRxCap).
+DEVICE_RX_BYTES = 4096
+
+
+class Backend(Protocol):
+    batch: int  # ticks per run() while free-running
+    rx_room: int  # host bytes the device's link takes when it is empty
+
+    def run(self, rx: bytes, ticks: int) -> bytes: ...
+    def rx_waiting(self) -> int: ...
+    def release(self) -> None: ...
+    def close(self) -> None: ...
+
+
+def sih_block(setup: TwinSetup) -> bytes:
+    return pack_setup(setup.pendulum, setup.initial, setup.imu, setup.firmware_config,
+                      setup.one_way)
+
+
+class NativeSih:
+    """The SIH firmware in the binding."""
+
+    def __init__(self, block: bytes, build_flags: str) -> None:
+        from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
+        self.fw = _native.SihFirmware(block, build_flags=build_flags)
+        self.batch = 1
+        self.rx_room = DEVICE_RX_BYTES
+
+    def rx_waiting(self) -> int:
+        return int(self.fw.rx_waiting())
+
+    def run(self, rx: bytes, ticks: int) -> bytes:
+        out = [self.fw.tick(rx)]
+        out += [self.fw.tick(b"") for _ in range(ticks - 1)]
+        return b"".join(out)
+
+    def release(self) -> None:
+        """The SIH board releases its pendulum itself when the trial starts."""
+
+    def close(self) -> None:
+        pass
+
+
+class QemuSihBackend:
+    """The SIH image under QEMU."""
+
+    def __init__(self, block: bytes) -> None:
+        from legswing.host.twin.qemu_device import QemuSih
+
+        self.image = QemuSih(block)
+        self.batch = 100  # one round trip through QEMU per batch
+        self.rx_room = DEVICE_RX_BYTES
+
+    def rx_waiting(self) -> int:
+        return self.image.rx_waiting
+
+    def run(self, rx: bytes, ticks: int) -> bytes:
+        return self.image.run(rx, ticks)
+
+    def release(self) -> None:
+        """The image releases its pendulum itself when the trial starts."""
+
+    def close(self) -> None:
+        self.image.close()
+
+
+class OdriveSim:
+    """Rig firmware + byte-level ODrive + the Python plant and IMU model."""
+
+    def __init__(self, setup: TwinSetup, build_flags: str) -> None:
+        from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
+        self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
+                                   build_flags=build_flags)
+        cfg = self.fw.config()
+        self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
+        self.one_way = setup.one_way
+        self.plant = TickPlant(setup.pendulum, *setup.initial)
+        self.imu = ImuModel(setup.imu)
+        self.held = True  # the plant waits at its initial state until the trial starts
+        self.tick_count = 0
+        self.batch = 1
+        self.rx_room = DEVICE_RX_BYTES
+
+    def rx_waiting(self) -> int:
+        return int(self.fw.rx_waiting())
+
+    def _tick(self, rx: bytes) -> bytes:
+        k = self.tick_count
+        sample = self.imu.read(k, self.plant.theta, self.plant.omega)
+        imu = (sample.theta, sample.omega) if sample.fresh else None
+        t_us = (1000 * (k + 1)) & 0xFFFFFFFF
+        tx, motor_torque, _sent = self.fw.tick(t_us, imu=imu, rx=rx)
+        joint = self.gear * motor_torque
+        if self.one_way and joint < 0.0:
+            joint = 0.0  # a cable cannot push
+        if not self.held:
+            self.plant.step(joint)
+        self.tick_count += 1
+        return bytes(tx)
+
+    def run(self, rx: bytes, ticks: int) -> bytes:
+        out = [self._tick(rx)]
+        out += [self._tick(b"") for _ in range(ticks - 1)]
+        return b"".join(out)
+
+    def release(self) -> None:
+        self.held = False
+
+    def close(self) -> None:
+        pass

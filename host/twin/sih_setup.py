@@ -1,0 +1,54 @@
+"""The SIH setup block: what the SIH firmware simulates, as the 160 bytes it reads.
+
+One packer for both targets: ``--target native`` hands the block to
+``legswing._native.SihFirmware`` and ``--target qemu`` sends it to the image
+over its clock UART; both decode it with the same C++
+(firmware/lib/legswing_sih/src/legswing/sih/setup_block.hpp, whose field
+order this format mirrors).
+"""
+
+from __future__ import annotations
+
+import struct
+
+from legswing.sim.imu import ImuConfig
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.plant import TICK_S
+
+MAGIC = 0x5357534C  # "LSWS"
+VERSION = 1
+FORMAT = "<4I 6d 3d Q 4I 4d BbBbb3x I I"
+SIZE = struct.calcsize(FORMAT)
+SUBSTEPS = 10  # RK4 steps per tick, as sim/plant.py's TickPlant
+
+# The firmware's rig_config() (firmware/lib/legswing_app/.../config.cpp): the
+# SIH image starts from it and the twin's firmware_config overrides keys.
+RIG_APP_CONFIG: dict[str, float] = {
+    "theta_axis": 2, "theta_sign": 1, "theta_offset": 0.0, "omega_axis": 0, "omega_sign": 1,
+    "gear_ratio": 7.0, "motor_sign": 1, "motor_min": 0.0, "motor_max": 1.0,
+    "motor_refresh_us": 20000,
+}
+
+
+def pack_setup(pendulum: Pendulum, initial: tuple[float, float], imu: ImuConfig,
+               firmware_config: dict[str, float], one_way: bool) -> bytes:
+    """The block for this plant, initial state, IMU model and firmware configuration."""
+    unknown = set(firmware_config) - set(RIG_APP_CONFIG)
+    if unknown:
+        raise ValueError(f"unknown firmware config keys: {', '.join(sorted(unknown))}")
+    app = {**RIG_APP_CONFIG, **firmware_config}
+    ratio = 1.0 / (imu.rate_hz * TICK_S)
+    period = max(1, round(ratio))
+    if abs(ratio - period) > 1e-9:
+        raise ValueError("the IMU rate must divide the tick rate (e.g. 100 Hz at 1 kHz)")
+    block = struct.pack(
+        FORMAT, MAGIC, VERSION, SIZE, 0,
+        pendulum.inertia, pendulum.gravity_moment, pendulum.damping, pendulum.stiffness,
+        initial[0], initial[1],
+        imu.theta_noise_sd, imu.omega_noise_sd, imu.theta_bias, imu.seed & 0xFFFFFFFFFFFFFFFF,
+        SUBSTEPS, period, imu.latency_ticks, int(one_way),
+        app["theta_offset"], app["gear_ratio"], app["motor_min"], app["motor_max"],
+        int(app["theta_axis"]), int(app["theta_sign"]), int(app["omega_axis"]),
+        int(app["omega_sign"]), int(app["motor_sign"]), int(app["motor_refresh_us"]), 0)
+    assert len(block) == SIZE == 160
+    return block
