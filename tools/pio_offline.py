@@ -51,7 +51,7 @@ LIBRARIES = {
 }
 UNITY = ("throwtheswitch", "Unity")
 # test_dir is set under [platformio], so every env installs the test framework.
-ENVS = ("teensy41", "native")
+ENVS = ("teensy41", "teensy41_sih", "native")  # teensy41_sih: the SIH image, no libraries
 EMPTY_AR = b"!<arch>\n"
 HERE = Path(__file__).resolve().parent
 
