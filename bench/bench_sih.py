@@ -9,8 +9,10 @@ counter into
   the SIH board and device glue),
 - core: legswing_core (filter, events, adaptive law, safety),
 - app: legswing_app (the firmware loop, command handling, telemetry records),
-- telemetry: legswing_proto (framing, COBS, CRC) and the UART writes
-  (``UartSink::put``),
+- telemetry: legswing_proto (framing, COBS, CRC),
+- uart: the QEMU image's UART writes (``UartSink::put``, one register write
+  and a WFI wait per byte while QEMU drains the pty; the Teensy hands a whole
+  frame to its USB stack instead, so this part is QEMU's, not the rig's),
 - libc: newlib's memcpy/memset (struct copies), and anything else.
 
 The linker script (sih_an500.ld) bounds each library's code. Inline code
@@ -71,7 +73,7 @@ def ranges(elf: Path) -> list[str]:
            for s in SECTIONS]
     for a, size, name in syms:
         if "UartSink::put" in name and size:
-            out.append(f"range=telemetry:{a:#x}:{a + size:#x}")
+            out.append(f"range=uart:{a:#x}:{a + size:#x}")
         if name in ("memcpy", "memset") and size:
             out.append(f"range=libc:{a:#x}:{a + size:#x}")
     return out
@@ -130,19 +132,22 @@ def main() -> None:
         raise SystemExit(f"the plugin saw {ticks} ticks, expected {args.ticks}")
     whole = sum(totals.values())
     print(f"sih_ticks_counted: {ticks} ticks (paper plant, 1Mo-1Me-1Ad, after Start)")
-    for name in ("plant", "core", "app", "telemetry", "libc", "other"):
+    for name in ("plant", "core", "app", "telemetry", "uart", "libc", "other"):
         print(f"sih_insn_per_tick_{name}: {totals.get(name, 0) / ticks:.1f} instructions (mean)")
     print(f"sih_insn_per_tick_total: {whole / ticks:.1f} instructions (mean)")
     maxima: dict[str, int] = {}
     for name, _, m in parts:
         maxima[name] = max(maxima.get(name, 0), int(m))
-    for name in ("plant", "core", "app", "telemetry"):
+    for name in ("plant", "core", "app", "telemetry", "uart"):
         print(f"sih_insn_per_tick_{name}_max: {maxima.get(name, 0)} instructions")
     print(f"sih_insn_per_tick_max: {tick_max} instructions (the longest tick)")
     budget = CLOCK_HZ * TICK_S
     mean = whole / ticks
     print(f"sih_tick_budget: {budget:.0f} cycles (1 ms at 600 MHz)")
     print(f"sih_headroom_mean_1cpi: {100 * (1 - mean / budget):.2f} %")
+    no_uart = mean - totals.get("uart", 0) / ticks
+    print(f"sih_insn_per_tick_total_without_uart: {no_uart:.1f} instructions (mean)")
+    print(f"sih_headroom_mean_without_uart_5cpi: {100 * (1 - 5 * no_uart / budget):.2f} %")
     print(f"sih_headroom_longest_tick_1cpi: {100 * (1 - tick_max / budget):.2f} %")
     print(f"sih_headroom_longest_tick_5cpi: {100 * (1 - 5 * tick_max / budget):.2f} %")
 
