@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "legswing/sih/device.hpp"
+#include "legswing/sih/imu_model.hpp"
 #include "legswing/sih/random.hpp"
 #include "legswing/sih/setup_block.hpp"
 
@@ -99,6 +100,21 @@ void bind_sih(py::module_& m) {
       .def("counters", &SihFirmware::counters)
       .def("rx_waiting", &SihFirmware::rx_waiting, "host bytes in the link's ring, not yet read")
       .def_property_readonly("mode", &SihFirmware::mode);
+  py::class_<sih::ImuModel>(m, "SihImuModel", "The SIH IMU model (sim/imu.py's, in C++)")
+      .def(py::init([](uint32_t period, uint32_t latency, double theta_sd, double omega_sd,
+                       double bias, uint64_t seed, uint8_t euler_axis, bool quantise) {
+             const sih::ImuModelConfig c{period, latency, theta_sd, omega_sd, bias, seed, euler_axis,
+                                         quantise};
+             if (!sih::imu_config_valid(c)) throw py::value_error("invalid SIH IMU configuration");
+             return sih::ImuModel(c);
+           }),
+           py::arg("period_ticks"), py::arg("latency_ticks"), py::arg("theta_noise_sd"),
+           py::arg("omega_noise_sd"), py::arg("theta_bias"), py::arg("seed"), py::arg("euler_axis"),
+           py::arg("quantise"))
+      .def("read", [](sih::ImuModel& m, uint32_t tick, double theta, double omega) {
+        const sih::ImuSample s = m.read(tick, theta, omega);
+        return py::make_tuple(s.theta, s.omega, s.fresh);
+      });
   m.attr("SIH_FIRMWARE_VERSION") = sih::kSihFirmwareVersion;
   m.attr("SIH_SETUP_BYTES") = sih::kSetupBytes;
   m.def("sih_default_setup_valid", [] { return sih::sih_setup_valid(sih::default_sih_setup()); });

@@ -117,3 +117,28 @@ def test_qemu_twin_is_the_native_twin_byte_for_byte(tmp_path) -> None:
     assert rows > 5000
     assert a == b, "ticks.csv differs between --target native and --target qemu"
     print(f"\nSIH qemu vs native: ticks.csv {len(a)} bytes, {rows} rows, identical")
+
+
+@pytest.mark.parametrize("axis", ["pitch", "roll"])
+@pytest.mark.parametrize("latency", [0, 3])
+def test_the_cpp_imu_model_is_sim_imu_without_noise(axis: str, latency: int) -> None:
+    """Hold, latency, Euler wrap/fold and 1/16-degree quantisation: bit for bit
+    against sim/imu.py (noise off: the two draw from different generators)."""
+    from legswing.sim.imu import ImuConfig, ImuModel
+
+    py = ImuModel(ImuConfig(theta_noise_sd=0.0, omega_noise_sd=0.0, theta_bias=0.01,
+                            latency_ticks=latency, euler_axis=axis))
+    cpp = _native.SihImuModel(period_ticks=10, latency_ticks=latency, theta_noise_sd=0.0,
+                              omega_noise_sd=0.0, theta_bias=0.01, seed=0,
+                              euler_axis=("pitch", "roll").index(axis), quantise=True)
+    rng = np.random.default_rng(3)
+    # wanders past +-pi and +-pi/2, within 3 pi of the bottom (imu_model.cpp's range)
+    theta = np.clip(9.0 * np.sin(np.linspace(0.0, 6.0 * np.pi, 5000)) + rng.normal(0.0, 0.05, 5000),
+                    -9.0, 9.0)
+    omega = rng.normal(0.0, 3.0, 5000)
+    assert theta.max() > 3.5 and theta.min() < -3.5
+    for k in range(5000):
+        a = py.read(k, float(theta[k]), float(omega[k]))
+        b = cpp.read(k, float(theta[k]), float(omega[k]))
+        assert (struct.pack("<dd?", a.theta, a.omega, a.fresh)
+                == struct.pack("<dd?", *b)), (k, a, b)

@@ -16,9 +16,10 @@ from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import TICK_S
 
 MAGIC = 0x5357534C  # "LSWS"
-VERSION = 1
-FORMAT = "<4I 6d 3d Q 4I 4d BbBbb3x I I"
+VERSION = 2
+FORMAT = "<4I 6d 3d Q 4I 4d BbBbbBBx I I"
 SIZE = struct.calcsize(FORMAT)
+EULER_AXES = ("pitch", "roll")  # setup_block.hpp: 0, 1
 SUBSTEPS = 10  # RK4 steps per tick, as sim/plant.py's TickPlant
 
 # The firmware's rig_config() (firmware/lib/legswing_app/.../config.cpp): the
@@ -37,6 +38,10 @@ def pack_setup(pendulum: Pendulum, initial: tuple[float, float], imu: ImuConfig,
     if unknown:
         raise ValueError(f"unknown firmware config keys: {', '.join(sorted(unknown))}")
     app = {**RIG_APP_CONFIG, **firmware_config}
+    if imu.gravity_tau_s != 0.0:
+        raise ValueError("the SIH IMU model has no gravity-reference model (gravity_tau_s must be 0)")
+    if imu.euler_axis not in EULER_AXES:
+        raise ValueError(f"euler_axis must be one of {', '.join(EULER_AXES)}")
     ratio = 1.0 / (imu.rate_hz * TICK_S)
     period = max(1, round(ratio))
     if abs(ratio - period) > 1e-9:
@@ -49,6 +54,7 @@ def pack_setup(pendulum: Pendulum, initial: tuple[float, float], imu: ImuConfig,
         SUBSTEPS, period, imu.latency_ticks, int(one_way),
         app["theta_offset"], app["gear_ratio"], app["motor_min"], app["motor_max"],
         int(app["theta_axis"]), int(app["theta_sign"]), int(app["omega_axis"]),
-        int(app["omega_sign"]), int(app["motor_sign"]), int(app["motor_refresh_us"]), 0)
+        int(app["omega_sign"]), int(app["motor_sign"]), EULER_AXES.index(imu.euler_axis),
+        int(imu.quantise), int(app["motor_refresh_us"]), 0)
     assert len(block) == SIZE == 160
     return block

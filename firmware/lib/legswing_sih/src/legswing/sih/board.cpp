@@ -23,7 +23,7 @@ SihSetup default_sih_setup() {
   s.sim.substeps = 10;
   s.sim.one_way = false;
   // sim/imu.py ImuConfig() scaled by the paper plant's noise 0.2.
-  s.sim.imu = {10, 0, 0.005 * 0.2, 0.05 * 0.2, 0.0, 0};
+  s.sim.imu = {10, 0, 0.005 * 0.2, 0.05 * 0.2, 0.0, 0, kEulerPitch, true};
   s.app = app::rig_config();
   s.app.gear_ratio = 1.0;
   s.app.motor_min = -100.0;

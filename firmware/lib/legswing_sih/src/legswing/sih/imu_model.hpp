@@ -3,10 +3,14 @@
 // The fused output arrives every period_ticks ticks (100 Hz at the 1 kHz
 // tick) and is held in between; each fresh sample is the true state
 // latency_ticks ago plus seeded Gaussian noise (random.hpp: one polar pair
-// per sample, the first deviate for theta, the second for omega). The same
-// structure as ImuModel.read, but its own noise stream (xoshiro256** +
-// polar, not numpy's PCG64 + ziggurat), so that the ARM image and the host
-// build draw the same bits: see docs/sih.md.
+// per sample, the first deviate for theta, the second for omega), shown as
+// the Euler angle reads it (pitch wraps at +-180 deg, roll folds at +-90 deg)
+// and quantised to the registers' 1/16 deg and 1/16 deg/s. The same steps
+// in the same order as ImuModel.read (sim/imu.py), but its own noise stream
+// (xoshiro256** + polar, not numpy's PCG64 + ziggurat), so that the ARM
+// image and the host build draw the same bits: see docs/sih.md. Not ported:
+// sim/imu.py's accelerometer gravity-reference model (gravity_tau_s > 0,
+// off by default), which needs an atan2.
 #pragma once
 
 #include <stdint.h>
@@ -25,7 +29,16 @@ struct ImuModelConfig {
   double omega_noise_sd;   ///< rad/s
   double theta_bias;       ///< rad
   uint64_t seed;
+  uint8_t euler_axis;      ///< kEulerPitch or kEulerRoll
+  bool quantise;           ///< 1/16 deg and 1/16 deg/s per LSB
 };
+
+enum EulerAxis : uint8_t { kEulerPitch = 0, kEulerRoll = 1 };
+
+// sim/imu.py euler_reading: the Euler angle a rotation theta shows (rad).
+double euler_reading(double theta, uint8_t axis);
+// sim/imu.py quantised: round(x / LSB) * LSB, ties to even, LSB = pi/180/16.
+double quantised(double x);
 
 struct ImuSample {
   double theta;  ///< rad

@@ -64,9 +64,12 @@ SetupStatus decode_setup(const uint8_t* data, size_t n, SihSetup* out) {
   s.app.omega_axis = r.u8();
   s.app.omega_sign = r.i8();
   s.app.motor_sign = r.i8();
-  r.skip(3);
+  s.sim.imu.euler_axis = r.u8();
+  const uint8_t quantise = r.u8();
+  s.sim.imu.quantise = quantise != 0;
+  r.skip(1);
   s.app.motor_refresh_us = r.u32();
-  if (one_way > 1 || !sih_setup_valid(s)) return kSetupInvalid;
+  if (one_way > 1 || quantise > 1 || !sih_setup_valid(s)) return kSetupInvalid;
   *out = s;
   return kSetupOk;
 }

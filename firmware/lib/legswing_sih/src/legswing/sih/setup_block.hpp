@@ -9,7 +9,8 @@
 //   u64 imu seed
 //   u32 substeps, imu period_ticks, imu latency_ticks, one_way (0/1)
 //   f64 app theta_offset, gear_ratio, motor_min, motor_max
-//   u8 theta_axis, i8 theta_sign, u8 omega_axis, i8 omega_sign, i8 motor_sign, 3 x pad
+//   u8 theta_axis, i8 theta_sign, u8 omega_axis, i8 omega_sign, i8 motor_sign,
+//   u8 imu euler_axis (0 pitch, 1 roll), u8 imu quantise (0/1), pad
 //   u32 motor_refresh_us, u32 reserved
 #pragma once
 
@@ -22,7 +23,7 @@ namespace legswing {
 namespace sih {
 
 constexpr uint32_t kSetupMagic = 0x5357534Cu;  // "LSWS"
-constexpr uint32_t kSetupVersion = 1;
+constexpr uint32_t kSetupVersion = 2;
 constexpr size_t kSetupBytes = 160;
 
 enum SetupStatus : uint8_t {
