@@ -61,7 +61,9 @@ def one_run(floods: int) -> float:
         logger = T._start_logger(port, Path(tmp) / "runs", True, Path(tmp) / "run.json")
         flooders: list[subprocess.Popen[str]] = []
         try:
-            dev = T._Device(setup, master, True)
+            # the rig firmware with its byte-level ODrive: the e-stop must reach the motor
+            dev = T._Device(setup, master, True, "odrive")
+            fw = dev.backend.fw  # type: ignore[attr-defined]
             first = dev._next_frame(15.0)
             if first is None:
                 raise RuntimeError("the logger sent nothing")
@@ -71,7 +73,7 @@ def one_run(floods: int) -> float:
             T._set_params(dev, port, setup.params)
             if not isinstance(dev.command(port, P.Start()), P.Ack):
                 raise RuntimeError("Start refused")
-            dev.held = False
+            dev.release()
             dev.free_run(500)
             for _ in range(floods):
                 f = subprocess.Popen([sys.executable, "-c", FLOOD_CODE, port, str(FLOOD_S)],
@@ -89,10 +91,10 @@ def one_run(floods: int) -> float:
                 conn.sendall(P.encode_frame(P.Estop(), seq=12345))
                 while time.monotonic() - t_write < 5.0:
                     dev.free_run(1)
-                    if dev.fw.errors & P.ErrorBit.ESTOP and dev.fw.odrive()["torque"] == 0.0:
+                    if fw.errors & P.ErrorBit.ESTOP and fw.odrive()["torque"] == 0.0:
                         return time.monotonic() - t_write
-            raise RuntimeError(f"the e-stop never landed within 5 s: {dev.fw.counters()}, "
-                               f"errors {dev.fw.errors}, waiting {dev.fw.rx_waiting()}")
+            raise RuntimeError(f"the e-stop never landed within 5 s: {fw.counters()}, "
+                               f"errors {fw.errors}, waiting {fw.rx_waiting()}")
         finally:
             for f in flooders:
                 f.kill()
