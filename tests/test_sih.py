@@ -13,6 +13,7 @@ tests skip.
 
 from __future__ import annotations
 
+import io
 import math
 import random
 import shutil
@@ -107,7 +108,10 @@ def test_qemu_twin_is_the_native_twin_byte_for_byte(tmp_path) -> None:
     _require_qemu()
     opts = TwinOptions(swings=3, seed=4, variant="2Mo-2Me-2Ad", target="native")
     native = run_twin(opts, tmp_path / "native")
-    qemu = run_twin(TwinOptions(**{**opts.__dict__, "target": "qemu"}), tmp_path / "qemu")
+    said = io.StringIO()
+    qemu = run_twin(TwinOptions(**{**opts.__dict__, "target": "qemu"}), tmp_path / "qemu", said)
+    # the real logger names the image it recorded
+    assert "logger: device: legswing 0.1.0 SIH" in said.getvalue() and "SIH image" in said.getvalue()
     assert native.verify_ok, native.verify_text
     assert qemu.verify_ok, qemu.verify_text
     assert native.swings >= 3 and qemu.swings == native.swings
