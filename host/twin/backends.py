@@ -8,9 +8,9 @@ the first tick and returns the bytes it sent to the host:
 - ``qemu``: the same SIH firmware cross-compiled for the Cortex-M7 and run
   under QEMU (:mod:`legswing.host.twin.qemu_device`);
 - ``odrive``: the rig firmware's App with the byte-level simulated ODrive
-  (``legswing._native.Firmware``), stepped against the Python plant
-  (sim/plant.py) and IMU model (sim/imu.py): the motor-driver path, which
-  the SIH builds compile out.
+  (``legswing._native.Firmware``), stepped against ``TickPlant`` (in C++
+  through the binding) and the Python IMU model (sim/imu.py): the
+  motor-driver path, which the SIH builds compile out.
 
 ``native`` and ``qemu`` run the same code from the same setup block, so the
 same options give the same bytes (docs/sih.md).
@@ -20,9 +20,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Protocol
 
-from legswing.host.twin.sih_setup import pack_setup
+from legswing.host.twin.sih_setup import SUBSTEPS, pack_setup
 from legswing.sim.imu import ImuModel
-from legswing.sim.plant import TickPlant
+from legswing.sim.plant import TICK_S
 
 if TYPE_CHECKING:
     from legswing.host.twin.twin import TwinSetup
@@ -99,7 +99,7 @@ class QemuSihBackend:
 
 
 class OdriveSim:
-    """Rig firmware + byte-level ODrive + the Python plant and IMU model."""
+    """Rig firmware + byte-level ODrive + TickPlant + the Python IMU model."""
 
     def __init__(self, setup: TwinSetup, build_flags: str) -> None:
         from legswing import _native  # type: ignore[attr-defined]  # compiled extension
@@ -109,7 +109,11 @@ class OdriveSim:
         cfg = self.fw.config()
         self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
         self.one_way = setup.one_way
-        self.plant = TickPlant(setup.pendulum, *setup.initial)
+        # The plant in C++ (legswing_plant: TickPlant's RK4 with the libm-free
+        # sine), one call per tick; verify does not depend on the plant's bits.
+        pend = setup.pendulum
+        self.plant = _native.TickPlant(pend.inertia, pend.gravity_moment, pend.damping,
+                                       pend.stiffness, *setup.initial, TICK_S, SUBSTEPS)
         self.imu = ImuModel(setup.imu)
         self.held = True  # the plant waits at its initial state until the trial starts
         self.tick_count = 0

@@ -5,7 +5,7 @@ the SIH firmware (the App with the C++ plant and IMU model behind its
 interfaces, firmware/lib/legswing_sih) in ``legswing._native``; ``qemu``,
 the same SIH firmware cross-compiled for the Cortex-M7 and run under QEMU
 (qemu_device.py); ``odrive``, the rig firmware's App with a byte-level
-simulated ODrive stepped against sim/'s Python plant and IMU model. Time is
+simulated ODrive stepped against TickPlant and sim/'s Python IMU model. Time is
 simulated, never read from the wall clock. The device's telemetry bytes go
 into a pseudo-terminal, where an ordinary ``legswing log`` process records
 them, and the parameter and start/stop commands travel the way a user's
