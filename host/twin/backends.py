@@ -64,6 +64,8 @@ class NativeSih:
         return int(self.fw.rx_waiting())
 
     def run(self, rx: bytes, ticks: int) -> bytes:
+        if ticks == 1:
+            return bytes(self.fw.tick(rx))
         out = [self.fw.tick(rx)]
         out += [self.fw.tick(b"") for _ in range(ticks - 1)]
         return b"".join(out)
