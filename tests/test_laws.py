@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from legswing import _native
-from legswing.host.twin.twin import TwinOptions, build_setup, run_twin
+from legswing.host.twin.twin import TwinOptions, build_setup, default_law, run_twin
 from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import Params, ParamStatus, param_values, validate
 from legswing.sim.synthetic import swinging_stream
@@ -145,6 +145,17 @@ def test_twin_default_law_holds_the_band_sooner_than_the_papers(tmp_path: Path) 
     assert new.mean_abs_error_last10_pct is not None and paper.mean_abs_error_last10_pct is not None
     assert new.mean_abs_error_last10_pct < 0.6  # the deadbeat floor is 0.54 % (docs/laws.md)
     assert new.mean_abs_error_last10_pct < paper.mean_abs_error_last10_pct
+
+
+def test_twin_auto_law_keeps_the_papers_law_where_rls_overshoots_more() -> None:
+    # docs/laws.md: rls-kf is better on every measure for 1Mo and 2Mo-1Ad, but its
+    # worst overshoot over the box is larger for 2Mo-2Me-2Ad.
+    assert default_law("1Mo-1Me-1Ad") == default_law("2Mo-2Me-1Ad") == "rls-kf"
+    assert default_law("2Mo-2Me-2Ad") == "gradient"
+    p = build_setup(TwinOptions(variant="2Mo-2Me-2Ad")).params
+    assert (p.law, p.meas_filter) == (0, 0)
+    q = build_setup(TwinOptions(variant="2Mo-2Me-2Ad", law="rls-kf")).params
+    assert (q.law, q.meas_filter) == (1, 1)
 
 
 def test_twin_rig_with_the_new_law_widens_b() -> None:

@@ -32,8 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "travel as the host's commands. Prints a summary, writes the plots, verifies the run.",
     )
     p.add_argument("--variant", choices=list(VARIANT_NAMES), default="1Mo-1Me-1Ad")
-    p.add_argument("--law", choices=list(LAW_FAMILIES), default=DEFAULT_LAW,
-                   help=f"control law (default {DEFAULT_LAW}; gradient = the paper's law and bounds)")
+    p.add_argument("--law", choices=[DEFAULT_LAW, *LAW_FAMILIES], default=DEFAULT_LAW,
+                   help="control law (default auto: rls-kf for 1Mo-1Me-1Ad and 2Mo-2Me-1Ad, "
+                        "gradient for 2Mo-2Me-2Ad, where rls-kf overshoots more; "
+                        "gradient = the paper's law and bounds)")
     p.add_argument("--fixed", dest="adaptive", action="store_false",
                    help="non-adaptive controller (fixed a, b)")
     p.add_argument("--plant", choices=PLANTS, default="paper",

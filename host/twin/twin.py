@@ -87,9 +87,18 @@ MAX_SIM_S_PER_SWING = 10.0
 
 
 # The twin's law (issue 15, docs/laws.md): RLS with the Kalman filter on the
-# event measurement, bounds from the box. "gradient" is the paper's law with
-# the paper's bounds (the core's default).
-DEFAULT_LAW = "rls-kf"
+# event measurement, bounds from the box, where the evidence says it is better
+# on every measure (settling, convergence, noise, torque, worst overshoot).
+# For 2Mo-2Me-2Ad its worst overshoot over the box is larger (22.9 % against
+# 9.8 %), so that variant keeps the paper's law and bounds ("gradient", the
+# core's default) unless --law says otherwise.
+DEFAULT_LAW = "auto"
+_AUTO_LAW = {"1Mo-1Me-1Ad": "rls-kf", "2Mo-2Me-1Ad": "rls-kf", "2Mo-2Me-2Ad": "gradient"}
+
+
+def default_law(variant: str) -> str:
+    """The law ``--law auto`` picks for ``variant``."""
+    return _AUTO_LAW.get(variant, "gradient")
 # Linear interpolation of omega between two 100 Hz samples at a crossing
 # whose position is uniform between them: noise sd sqrt(E[(1-w)^2 + w^2]) =
 # sqrt(2/3) times the sample's (docs/laws.md, the twin's floor).
@@ -201,9 +210,10 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
         one_way = True
         description = (f"bench rig: 0.6 m bar + {rig.added_mass:g} kg, "
                        f"damping {rig.damping:g} N*m*s/rad, start at rest")
-    if opts.law not in LAW_FAMILIES:
-        raise TwinError(f"unknown law {opts.law!r}; choose from {', '.join(LAW_FAMILIES)}")
-    params = _law_params(params, opts.law, opts.plant, imu)
+    law = default_law(opts.variant) if opts.law == DEFAULT_LAW else opts.law
+    if law not in LAW_FAMILIES:
+        raise TwinError(f"unknown law {opts.law!r}; choose from auto, {', '.join(LAW_FAMILIES)}")
+    params = _law_params(params, law, opts.plant, imu)
     try:
         params = params_from_mapping(
             {"variant": VARIANT_NAMES[opts.variant], "adaptive": int(opts.adaptive), **opts.params},
