@@ -7,15 +7,28 @@ One import package. Its rooms, each with one job:
 - :mod:`legswing.host` — the host tools (wire protocol, device, recording,
   run folders, analysis, target builds, the twin, the command line);
 - ``legswing._native`` — the firmware's portable C++ compiled for this machine.
+
+``legswing.load_run(path)`` reads a run folder into pandas DataFrames
+(:mod:`legswing.host.run.load`).
 """
 
 from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
 try:
     __version__ = version("legswing")
 except PackageNotFoundError:  # imported from a checkout that was never installed
     __version__ = "0+unknown"
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "load_run"]
+
+
+def __getattr__(name: str) -> Any:
+    # pandas is imported only by whoever loads a run, not by every command
+    if name == "load_run":
+        from legswing.host.run.load import load_run
+
+        return load_run
+    raise AttributeError(f"module 'legswing' has no attribute {name!r}")

@@ -35,7 +35,7 @@ def test_swing_series_come_from_the_logged_events(tmp_path: Path) -> None:
     assert np.array_equal(s.torque, run.array("u_applied")[acted])
     # a start at the bottom kicks at swing 0; a start mid-swing waits for the crossing of swing 1
     assert s.torque_x[0] == (0.0 if s.first_swing == 0 else 1.0)
-    assert np.all(np.diff(s.time_s) >= 0) and set(s.estimates) == {"a1", "b1"}
+    assert np.all(np.diff(s.time_s) >= 0) and set(s.estimates) == {"a1", "b1", "c1"}
 
 
 def test_pngs_for_one_run_and_for_several(tmp_path: Path, capsys) -> None:
@@ -57,3 +57,60 @@ def test_plot_of_a_non_run_is_one_line(tmp_path: Path, capsys) -> None:
     assert "not a run folder" in err and "Traceback" not in err
     with pytest.raises(SystemExit):
         main(["plot"])  # argparse: RUN is required
+
+
+def test_runs_of_different_plants_are_drawn_apart_with_a_warning(tmp_path: Path, capsys) -> None:
+    import json
+
+    runs = [_run(tmp_path / f"r{i}", NativeDevice(seed=i)) for i in range(3)]
+    for i, run in enumerate(runs):  # two runs of one plant, one of another
+        plant = "paper pendulum m=1.889 kg" if i < 2 else "bench rig: 0.6 m bar + 2 kg"
+        (run / "twin.json").write_text(json.dumps({
+            "plant": plant, "options": {"seed": i},
+            "imu": {"theta_noise_sd": 0.001, "omega_noise_sd": 0.01}}))
+    import matplotlib.axes
+
+    labels: list[str] = []
+    real_plot = matplotlib.axes.Axes.plot
+
+    def spy(self, *args, **kwargs):
+        labels.append(str(kwargs.get("label")))
+        return real_plot(self, *args, **kwargs)
+
+    matplotlib.axes.Axes.plot = spy  # type: ignore[method-assign]
+    try:
+        plot_runs(runs, tmp_path / "figs")
+    finally:
+        matplotlib.axes.Axes.plot = real_plot  # type: ignore[method-assign]
+    err = capsys.readouterr().err
+    assert "2 different plants" in err and "never averaged" in err
+    # the paper plant's two runs are averaged; the rig's one run is its own group
+    assert any("(mean of 2)" in lab and "paper pendulum" in lab for lab in labels)
+    assert any("(mean of 1)" in lab and "bench rig" in lab for lab in labels)
+    assert not any("(mean of 3)" in lab for lab in labels)
+
+
+def test_swing_axes_have_integer_ticks_and_bounds_are_drawn(tmp_path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    run = _run(tmp_path, NativeDevice(seed=4))
+    saved: list = []
+    real_close = plt.close
+    plt.close = lambda fig=None: saved.append(fig)  # type: ignore[assignment]
+    try:
+        plot_runs([run], tmp_path / "figs")
+    finally:
+        plt.close = real_close  # type: ignore[assignment]
+    fig7, fig8 = saved
+    for ax in fig7.axes + fig8.axes:
+        ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+        assert ticks and all(float(t).is_integer() for t in ticks)
+    params = read_run(run).sidecar["params"]
+    ylabels = {ax.get_ylabel(): ax for ax in fig8.axes}
+    assert set(ylabels) == {"â1", "b̂1", "ĉ1"}
+    for name, ax in (("a1", ylabels["â1"]), ("b1", ylabels["b̂1"]), ("c1", ylabels["ĉ1"])):
+        levels = {line.get_ydata()[0] for line in ax.get_lines() if len(set(line.get_ydata())) == 1}
+        assert {params[f"{name}_lo"], params[f"{name}_hi"]} <= levels
+    bands = [p for p in fig7.axes[0].patches]
+    assert sorted(round(abs(b.get_y()), 6) for b in bands) == [2.0, 5.0]
+    real_close("all")

@@ -4,12 +4,18 @@ Swing numbering: the start kick is swing 0; the k-th rising bottom crossing
 (event +1, the paper's instant i) is swing k; a falling crossing (event -1,
 instant i + 0.5) after it is k + 0.5. The twin's summary uses these without
 paying for matplotlib; host/analysis/plot.py draws them.
+
+Beside the series: the estimates â, b̂, ĉ of the variant's models per
+decision (at their swing numbers), their projection bounds, and what the
+figures' titles name: the plant, the seed and the IMU noise (a twin run's
+``twin.json``; a logged run says where it was logged).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -38,6 +44,11 @@ class Swings:
     estimates: dict[str, FloatArray]  # a1, b1, ... over time_s
     initial: dict[str, float]
     first_swing: int = 1  # 0 when the trial's start event (the kick at the bottom) is logged
+    variant: int = 0
+    swing_x: FloatArray = field(default_factory=lambda: np.zeros(0))  # swing of each estimate
+    bounds: dict[str, tuple[float, float]] = field(default_factory=dict)  # name -> (lo, hi)
+    plant: str = "unknown plant"
+    details: str = ""  # seed, noise: for the title
 
 
 def _device_time_s(t_us: Sequence[int | float | None]) -> FloatArray:
@@ -81,12 +92,35 @@ def swings_of(run: Run) -> Swings:
     rising_so_far = np.cumsum(event == 1)
     torque_x = rising_so_far[pulses] + np.where(event[pulses] == -1, 0.5, 0.0)
     t = _device_time_s(run.columns["t_us"])
-    names = ["a1", "b1"] if variant == 0 else ["a2", "b2", "a3", "b3"]
-    a_col = run.array(names[0])
-    have = ~np.isnan(a_col)
-    estimates = {n: run.array(n)[have] for n in names}
+    names = [f"{k}{m}" for m in ((1,) if variant == 0 else (2, 3)) for k in "abc"]
+    # Fig. 8 per decision: the estimates after each decision, at its swing number
+    decided = (event != 0) | (acted == 1) | (run.array("adapted") > 0)
+    decided &= ~np.isnan(run.array(names[0]))
+    rising_incl = np.cumsum(event == 1)
+    swing_x = np.where(event == -1, rising_incl + 0.5, rising_incl.astype(float))[decided]
+    estimates = {n: run.array(n)[decided] for n in names}
     initial = {n: float(params[n]) for n in names if n in params}
+    bounds = {n: (float(params[f"{n}_lo"]), float(params[f"{n}_hi"])) for n in names
+              if f"{n}_lo" in params and f"{n}_hi" in params}
     label = f"{VARIANT_LABELS.get(variant, variant)}" + (
         "" if adaptive else " non-adaptive")
+    plant, details = _describe(run)
     return Swings(label, adaptive, error[up], error[down], u[pulses], torque_x.astype(float),
-                  t[have], estimates, initial, first_swing)
+                  t[decided], estimates, initial, first_swing, variant, swing_x, bounds,
+                  plant, details)
+
+
+def _describe(run: Run) -> tuple[str, str]:
+    """(plant, "seed 0, noise 0.2") of a run: twin.json for a twin run, else the sidecar."""
+    try:
+        twin = json.loads((run.path / "twin.json").read_text())
+        opts = twin.get("options", {})
+        imu = twin.get("imu", {})
+        noise = (f"IMU noise sd {float(imu['theta_noise_sd']):.2g} rad, "
+                 f"{float(imu['omega_noise_sd']):.2g} rad/s" if "theta_noise_sd" in imu
+                 else f"IMU noise {opts.get('noise')}")
+        return (str(twin.get("plant", "twin")), f"twin seed {opts.get('seed')}, {noise}")
+    except (OSError, ValueError, AttributeError):
+        pass
+    source = str(run.sidecar.get("source", "?"))
+    return (f"logged ({source})", "seed n/a (hardware), noise n/a")

@@ -39,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         "(for programs that drive the logger)")
     p.add_argument("--no-host-time", dest="host_time", action="store_false",
                    help="leave the host_s column empty (for simulated-time sources: the twin)")
+    add_live_args(p)
     p.set_defaults(func=_log_main)
 
     d = subparsers.add_parser(
@@ -50,6 +51,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     d.add_argument("raw", type=Path, help="raw capture written by `legswing log --raw`")
     d.add_argument("--out", type=Path, required=True, help="folder that receives the run folder")
     d.set_defaults(func=_decode_main)
+
+
+def add_live_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--live", action="store_true",
+                   help="show theta, omega, torque and the per-swing error as they arrive "
+                   "(in place of the status line; the recording never waits for it)")
+    p.add_argument("--udp", metavar="HOST:PORT", type=_udp_target,
+                   help="also stream every frame as a JSON datagram to HOST:PORT "
+                   "(PlotJuggler: Streaming > UDP Server, JSON, timestamp field 'timestamp')")
+
+
+def _udp_target(text: str) -> tuple[str, int]:
+    from legswing.host.record.live import parse_udp_target
+
+    try:
+        return parse_udp_target(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix(f"--udp {text!r}: ")) from None
 
 
 def format_log_summary(s: LogSummary) -> str:
@@ -74,7 +93,8 @@ def _log_main(args: argparse.Namespace) -> int:
                       duration=args.duration, status=sys.stderr,
                       status_every=args.status_every,
                       handshake_timeout=args.handshake_timeout, host_time=args.host_time,
-                      run_file=args.run_file)
+                      run_file=args.run_file, live=sys.stderr if args.live else None,
+                      udp=args.udp)
     except (PortError, LoggerError, RelayBusyError, RelaySecurityError, RunFolderError) as exc:
         raise UserError(str(exc)) from None
     print(format_log_summary(summary))

@@ -28,6 +28,7 @@ from typing import Any, TextIO
 from legswing.host.device.identity import describe as describe_identity
 from legswing.host.device.port import DEFAULT_BAUD, Link
 from legswing.host.device.relay import RelayServer, is_estop
+from legswing.host.record.live import LiveFeed, LiveViewers, TerminalView
 from legswing.host.record.recorder import Recorder, RecordError
 from legswing.host.record.status import RateMeter, status_line
 from legswing.host.run.folder import create_run_dir, write_json_atomic
@@ -153,6 +154,8 @@ def log(
     stop: threading.Event | None = None,
     host_time: bool = True,
     run_file: Path | None = None,
+    live: TextIO | None = None,
+    udp: tuple[str, int] | None = None,
 ) -> LogSummary:
     """Record ``port`` into a new run folder under ``out`` until stopped.
 
@@ -163,6 +166,9 @@ def log(
 
     ``run_file``, if given, receives ``{"run": PATH}`` as soon as the run folder
     exists: how a program driving the logger learns where it records.
+
+    ``live`` (a terminal) shows the live view there instead of the status line;
+    ``udp`` streams the same samples as JSON datagrams (:mod:`legswing.host.record.live`).
     """
     link = Link(port, baudrate)
     link.open()
@@ -186,6 +192,14 @@ def log(
             except RecordError as exc:
                 raise LoggerError(f"{exc} (in {run})") from None
             rec.reply_listeners.append(relay.broadcast)
+            viewers = None
+            if live is not None or udp is not None:
+                feed = LiveFeed()
+                rec.telemetry_listeners.append(feed.telemetry)
+                view = TerminalView(live, ansi=live.isatty()) if live is not None else None
+                viewers = LiveViewers(feed, view=view, udp=udp).start()
+                if live is not None:
+                    status = None  # the live view shows what the status line would
             t0 = time.monotonic()
             try:
                 rec.feed(hs.pending, 0.0)
@@ -193,6 +207,9 @@ def log(
                                  stop, host_time)
             except RecordError as exc:
                 reason = f"write failed: {exc}"
+            finally:
+                if viewers is not None:
+                    viewers.close()
             rec.sidecar["gaps"] = _gaps_json(link, rec)
             rec.sidecar["relay"] = {"forwarded": relay.forwarded, "refused": relay.refused,
                                     "dropped_port_full": relay.dropped}

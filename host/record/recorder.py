@@ -28,6 +28,7 @@ from legswing.host.record.status import Snapshot
 from legswing.host.run.columns import NAMES
 from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_json_atomic
 from legswing.host.run.rows import telemetry_rows
+from legswing.host.run.swings import SWINGS_NAME, SwingCsv, SwingTracker, decision_fields
 from legswing.host.run.tickcsv import RawCapture, TickCsv
 from legswing.host.wire import codec as P
 from legswing.sim.reference.params import INTEGER_PARAMS, param_mapping
@@ -44,6 +45,7 @@ class RecordError(RuntimeError):
 FORMAT = "legswing-run 1"
 
 ReplyListener = Callable[[P.Message], None]
+TelemetryListener = Callable[[P.Telemetry, list[dict[str, Any]]], None]  # frame, its swing rows
 
 
 def _version() -> str:
@@ -74,10 +76,14 @@ class Recorder:
             _make_reserve(self._reserve)
             self.csv = TickCsv(run / CSV_NAME, NAMES, now=now)
             self.raw = RawCapture(run / RAW_NAME, now=now) if raw_capture else None
+            self.swings = SwingCsv(run / SWINGS_NAME)
         except OSError as exc:
             raise RecordError(_describe(exc)) from None
         self.status = Snapshot()
         self.reply_listeners: list[ReplyListener] = []
+        # called after each frame is written (the live view, for one): frame, its swings rows
+        self.telemetry_listeners: list[TelemetryListener] = []
+        self._swing_tracker = SwingTracker()
         self.telemetry_frames = 0
         self.dropped = 0  # telemetry frames missing (sequence gaps)
         self.seq_gaps = 0
@@ -103,7 +109,8 @@ class Recorder:
                 "pid": os.getpid(),
             },
             "protocol_version": P.PROTOCOL_VERSION,
-            "files": {"csv": CSV_NAME, "raw": RAW_NAME if raw_capture else None},
+            "files": {"csv": CSV_NAME, "swings": SWINGS_NAME,
+                      "raw": RAW_NAME if raw_capture else None},
             "firmware": None,
             "config": None,
             "params": None,
@@ -166,6 +173,23 @@ class Recorder:
         for d in msg.decisions:
             if d.event != 0 and self._z0:
                 st.last_error_pct = 100.0 * (d.z - self._z0) / self._z0
+        swing_rows = self._swing_rows(msg)
+        for listener in list(self.telemetry_listeners):
+            listener(msg, swing_rows)
+
+    def _swing_rows(self, msg: P.Telemetry) -> list[dict[str, Any]]:
+        """Append this frame's decisions to swings.csv; the rows written."""
+        tracker = self._swing_tracker
+        if msg.ticks:
+            tracker.clock(msg.ticks[0].t_us)
+        written = []
+        for d in msg.decisions:
+            if d.tick < len(msg.ticks):
+                row = tracker.row(msg.ticks[d.tick].t_us, decision_fields(d),
+                                  self.sidecar["params"])
+                self.swings.add(row)
+                written.append(row)
+        return written
 
     def _track_param_ops(self, msg: P.Telemetry) -> None:
         """Keep sidecar "params" the set in force: accepted set_param ops update it."""
@@ -268,7 +292,7 @@ class Recorder:
         then stays, whole).
         """
         errors = []
-        for f in (self.csv, self.raw):
+        for f in (self.csv, self.swings, self.raw):
             if f is None:
                 continue
             try:

@@ -1,0 +1,120 @@
+"""A run folder as pandas DataFrames: ``legswing.load_run(path)``.
+
+``ticks``  one row per 1 kHz tick (``ticks.csv``), plus ``t_s``: device time in
+           seconds since the first tick, unwrapped across the 2^32 us wrap of
+           ``t_us``; an empty cell is NaN;
+``swings`` one row per decision (``swings.csv``, see :mod:`legswing.host.run.swings`);
+           a run recorded before that file existed gets it computed from its ticks;
+``params`` the parameters in force at the end of the run: index the parameter name,
+           columns ``value``, ``unit`` and ``doc``;
+``meta``   the sidecar (``run.json``) flattened into one row (``firmware.version``,
+           ``counters.rows`` ...); the nested original is ``sidecar``.
+
+A twin run, loaded (three swings of the paper's plant, 1Mo-1Me-1Ad; the
+numbers are the same on every machine: the twin's simulated time and its IMU
+noise are deterministic). The start kicks at +29.5 % energy error; b̂1 jumps
+from its upper projection bound to its lower one at swing 2:
+
+>>> import tempfile, legswing
+>>> from pathlib import Path
+>>> from legswing.host.twin.twin import TwinOptions, run_twin
+>>> result = run_twin(TwinOptions(swings=3), Path(tempfile.mkdtemp()))
+>>> run = legswing.load_run(result.run)
+>>> run.ticks[["t_s", "theta", "omega", "u_applied"]].dtypes.unique().tolist()
+[dtype('float64')]
+>>> bool(run.ticks["t_s"].is_monotonic_increasing)
+True
+>>> rising = run.swings[run.swings["event"] >= 0]  # the start and each instant i
+>>> print(rising[["swing", "error_pct", "u_applied", "b1", "at_bound"]].round(3)
+...       .to_string(index=False))
+ swing  error_pct  u_applied    b1    at_bound
+   0.0     29.521     -9.413 0.155 a1_hi b1_hi
+   1.0    -12.076      4.005 0.155       b1_hi
+   2.0     -8.355      4.100 0.126 a1_hi b1_lo
+   3.0     -4.540      2.946 0.126 a1_hi b1_lo
+>>> float(run.params.loc["z0", "value"])  # J: 0.5 m_hat l_hat^2 (3.14 rad/s)^2
+4.9298
+>>> run.meta.loc[0, "source"].startswith("log ")
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from legswing.host.run.columns import COLUMN_KINDS
+from legswing.host.run.folder import CSV_NAME, RunFolderError, read_sidecar
+from legswing.host.run.read import read_run
+from legswing.host.run.swings import COLUMNS as SWING_COLUMNS
+from legswing.host.run.swings import SWINGS_NAME, swing_rows_from_ticks
+from legswing.sim.reference.params import PARAM_TABLE
+
+_INFO = {p.name: p for p in PARAM_TABLE}
+
+
+@dataclass
+class LoadedRun:
+    path: Path
+    ticks: pd.DataFrame
+    swings: pd.DataFrame
+    params: pd.DataFrame
+    meta: pd.DataFrame
+    sidecar: dict[str, Any]
+
+
+def unwrap_us(t_us: pd.Series) -> np.ndarray:
+    """Seconds since the first value of a micros() clock that wraps at 2^32."""
+    t = t_us.to_numpy(dtype=np.float64, na_value=np.nan)
+    valid = ~np.isnan(t)
+    out = np.full(t.shape, np.nan)
+    v = t[valid].astype(np.int64)
+    if v.size:
+        steps = np.diff(v) & 0xFFFFFFFF
+        out[valid] = np.concatenate(([0], np.cumsum(steps))) / 1e6
+    return out
+
+
+def _read_csv(path: Path, kinds: dict[str, str] | None = None) -> pd.DataFrame:
+    dtype = {n: ("float64" if k == "f" else "Int64") for n, k in (kinds or {}).items()}
+    try:
+        return pd.read_csv(path, dtype=dtype, keep_default_na=False, na_values=[""],
+                           on_bad_lines="error")
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        raise RunFolderError(f"cannot read {path}: {str(exc).splitlines()[0]}") from None
+
+
+def _params_frame(values: dict[str, Any] | None) -> pd.DataFrame:
+    values = values or {}
+    rows = []
+    for name, value in values.items():
+        info = _INFO.get(name)
+        rows.append({"name": name, "value": value,
+                     "unit": info.unit if info else "", "doc": info.doc if info else ""})
+    return pd.DataFrame(rows, columns=["name", "value", "unit", "doc"]).set_index("name")
+
+
+def load_run(path: str | Path) -> LoadedRun:
+    """The run folder ``path`` as DataFrames (see the module docstring)."""
+    run = Path(path)
+    sidecar = read_sidecar(run)
+    ticks = _read_csv(run / CSV_NAME, COLUMN_KINDS)
+    if "t_us" in ticks:
+        ticks.insert(0, "t_s", unwrap_us(ticks["t_us"]))
+    swings_path = run / SWINGS_NAME
+    if swings_path.exists():
+        swings = _read_csv(swings_path)
+        if "at_bound" in swings:
+            swings["at_bound"] = swings["at_bound"].fillna("").astype(str)
+    else:  # recorded before swings.csv existed
+        swings = pd.DataFrame(swing_rows_from_ticks(read_run(run).columns, sidecar.get("params")),
+                              columns=list(SWING_COLUMNS))
+    flat = {k: v for k, v in sidecar.items() if k not in ("params", "param_snapshots", "gaps")}
+    meta = pd.json_normalize(flat)
+    meta["gaps"] = len(sidecar.get("gaps") or [])
+    return LoadedRun(run, ticks, swings, _params_frame(sidecar.get("params")), meta, sidecar)
+
