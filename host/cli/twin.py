@@ -54,6 +54,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
     p.add_argument("--out", type=Path, default=Path("runs"),
                    help="folder that receives the run folder (default ./runs)")
+    p.add_argument("--serve", action="store_true",
+                   help="practice target: run the firmware and pendulum on a pty in real time, "
+                   "print the port and wait for `legswing log`, `params`, `start` (Ctrl-C ends)")
+    p.add_argument("--link", type=Path,
+                   help="with --serve: also make this path a symlink to the pty (e.g. /tmp/ttyTWIN)")
     p.set_defaults(func=_main)
 
 
@@ -62,9 +67,30 @@ def _main(args: argparse.Namespace) -> int:
                        damping=args.damping, swings=args.swings, speed=args.speed,
                        seed=args.seed, adaptive=args.adaptive, noise=args.noise, law=args.law,
                        target=args.target)
+    if args.serve:
+        return _serve(opts, args.link)
+    if args.link is not None:
+        raise UserError("--link goes with --serve")
     try:
         result = run_twin(opts, args.out, progress=sys.stderr)
     except (TwinError, QemuSihError, TargetError) as exc:
         raise UserError(str(exc)) from None
     print(format_result(result))
     return 0 if result.verify_ok else 1
+
+
+def _serve(opts: TwinOptions, link: Path | None) -> int:
+    from legswing.host.twin.serve import serve
+
+    def announce(port: str) -> None:
+        print(f"twin serving on {port} (the firmware's 200 Hz telemetry, commands accepted)\n"
+              f"  record it:  legswing log --port {port} --out runs --live\n"
+              f"  command it: legswing start --port {port}   (Ctrl-C here ends the twin)",
+              flush=True)
+
+    try:
+        ticks = serve(opts, link=link, announce=announce)
+    except TwinError as exc:
+        raise UserError(str(exc)) from None
+    print(f"twin stopped after {ticks / 1000:.1f} s simulated")
+    return 0

@@ -1,0 +1,77 @@
+"""The twin as a practice device: the firmware and its pendulum on a pty, in real time.
+
+``legswing twin --serve`` prints a port (``/dev/pts/N``, or the ``--link``
+path) and then behaves like a Teensy on ``/dev/ttyACM0``: it streams 200 Hz
+telemetry to whoever opens the port and obeys commands, so the two-terminal
+workflow of the rig can be practised without one:
+
+    terminal 1: legswing twin --serve --link /tmp/ttyTWIN
+    terminal 2: legswing log --port /tmp/ttyTWIN --out runs --live
+    terminal 3: legswing params set variant 2Mo-2Me-2Ad --port /tmp/ttyTWIN
+                legswing start --port /tmp/ttyTWIN
+
+Unlike ``legswing twin``, nothing waits for the host: time runs with the wall
+clock, and while nobody reads the port the telemetry is dropped (the
+firmware counts it in ``tx_dropped``), as a Teensy's USB does with no host.
+
+``free_swing`` releases the pendulum at once from ``initial`` with the motor
+never armed: what ``legswing check`` asks a user to do by hand.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from legswing.host.twin.twin import TwinError, TwinOptions, TwinSetup, _Device, _pty, build_setup
+from legswing.host.wire import codec as P
+
+
+class _ServedDevice(_Device):
+    """A device that never waits for its reader: bytes nobody reads are dropped."""
+
+    dropped_bytes = 0
+
+    def _write(self, data: bytes) -> None:
+        try:
+            n = os.write(self.master, data)
+        except BlockingIOError:
+            n = 0
+        self.dropped_bytes += len(data) - n  # a partial frame: the decoder resyncs
+
+
+def serve(opts: TwinOptions, *, link: Path | None = None, stop: threading.Event | None = None,
+          announce: Callable[[str], None] | None = None, setup: TwinSetup | None = None,
+          free_swing: bool = False, seconds: float | None = None) -> int:
+    """Run until ``stop`` is set, ``seconds`` have passed or Ctrl-C; the ticks run."""
+    setup = setup or build_setup(opts)
+    with _pty() as (master, _slave, port):
+        if link is not None:
+            try:
+                if link.is_symlink():
+                    link.unlink()
+                link.symlink_to(port)
+            except OSError as exc:
+                raise TwinError(f"cannot create the link {link}: {exc.strerror}") from None
+        try:
+            dev = _ServedDevice(setup, master, realtime=True)
+            dev.held = not free_swing
+            if announce is not None:
+                announce(str(link) if link is not None else port)
+            t_end = None if seconds is None else time.monotonic() + seconds
+            with contextlib.suppress(KeyboardInterrupt):
+                while not (stop is not None and stop.is_set()):
+                    if t_end is not None and time.monotonic() >= t_end:
+                        break
+                    dev.step(dev._read_available())
+                    if dev.held and dev.fw.mode == int(P.Mode.RUNNING):
+                        dev.held = False  # a Start arrived: the trial swings the plant
+            return dev.tick_count
+        finally:
+            if link is not None:
+                with contextlib.suppress(OSError):
+                    link.unlink()
