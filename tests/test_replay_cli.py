@@ -79,4 +79,7 @@ def test_summary_is_printed(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     repo = Path(__file__).resolve().parents[1]
     assert main(["replay", str(repo / "examples" / "swing.csv"), "--out", str(tmp_path / "o.csv")]) == 0
     text = capsys.readouterr().out
-    assert "ticks: 8000" in text and "adaptations:" in text
+    assert "ticks: 17301" in text and "adaptations: 8" in text
+    # closed loop (examples/README.md): it ends where the twin run it came from ended
+    last = float(text.split("last event error: ")[1].split(" %")[0])
+    assert abs(last) < 5.0

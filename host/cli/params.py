@@ -38,6 +38,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     ld.add_argument("file", type=Path, help="JSON object, as `legswing replay --params`")
     _port_args(ld)
     ld.set_defaults(func=_load)
+    cfg = subparsers.add_parser(
+        "config", help="read the firmware's hardware configuration back (GetConfig)",
+        description="The fixed configuration compiled into the firmware (rig_config() in "
+        "firmware/lib/legswing_app/src/legswing/app/config.cpp): IMU axes, signs and the "
+        "theta offset, gear ratio, motor limits. Change it there and reflash; it is not a "
+        "parameter.")
+    _port_args(cfg)
+    cfg.set_defaults(func=_config)
     for name, help_text in (("start", "start a trial (reset, then the first pulse)"),
                             ("stop", "stop the trial, zero torque"),
                             ("estop", "e-stop: zero torque, latched until `legswing clear`"),
@@ -80,6 +88,29 @@ def _load(args: argparse.Namespace) -> int:
     for name, value in plan:
         print(f"{name} = {K.format_value(name, value)} (ok)")
     print(f"{len(plan)} parameter(s) changed")
+    return 0
+
+
+_CONFIG_UNITS = {"theta_offset": "rad", "gear_ratio": "joint/motor torque",
+                 "motor_min": "N*m at the motor", "motor_max": "N*m at the motor",
+                 "motor_refresh_us": "us"}
+
+
+def _config(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    try:
+        cfg = K.get_config(args.port, args.timeout)
+    except K.CommandError as exc:
+        raise UserError(str(exc)) from None
+    for f in dataclasses.fields(cfg):
+        if f.name in ("req_seq", "seq", "t_us"):
+            continue
+        unit = _CONFIG_UNITS.get(f.name)
+        print(f"{f.name} = {getattr(cfg, f.name)!r}" + (f"  ({unit})" if unit else ""))
+    if not cfg.config_ok:
+        print("config_ok = 0: the configuration failed its check at boot; the motor stays off")
+        return 1
     return 0
 
 

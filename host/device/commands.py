@@ -141,8 +141,15 @@ def _via_port(ser: Any, frame: bytes, seq: int, msg: P.Message, timeout: float) 
 
 def parse_value(name: str, text: str) -> float:
     """A parameter value from the command line; ValueError says why not."""
-    if name == "variant" and text in P.VARIANTS:
-        return float(P.VARIANTS[text])
+    if name == "variant":
+        if text in P.VARIANTS:
+            return float(P.VARIANTS[text])
+        codes = {str(code): code for code in P.VARIANTS.values()}
+        if text.strip() in codes:
+            return float(codes[text.strip()])
+        raise ValueError(f"variant: {text!r} is not a variant; expected one of "
+                         f"{', '.join(P.VARIANTS)} (or its number "
+                         f"{', '.join(str(c) for c in P.VARIANTS.values())})")
     try:
         value = float(text)
     except ValueError:
@@ -152,7 +159,15 @@ def parse_value(name: str, text: str) -> float:
     return value
 
 
+_STATUS_HINTS = {
+    "busy": " (a trial is running: stop the trial first, `legswing stop --port PORT`)",
+}
+
+
 def format_value(name: str, value: float) -> str:
+    if name == "variant" and float(value).is_integer():
+        label = {code: label for label, code in P.VARIANTS.items()}.get(int(value))
+        return f"{int(value)} ({label})" if label else str(int(value))
     if name in INTEGER_PARAMS and float(value).is_integer():
         return str(int(value))
     return repr(value)
@@ -184,7 +199,9 @@ def set_param(port: str, name: str, value: float, timeout: float = TIMEOUT_S) ->
     if reply.status != P.ParamStatus.OK:
         raise CommandError(
             f"set {name} = {format_value(name, value)} rejected: "
-            f"{P.param_status_name(reply.status)} (unchanged: {format_value(name, reply.value)})")
+            f"{P.param_status_name(reply.status)}"
+            f"{_STATUS_HINTS.get(P.param_status_name(reply.status), '')} "
+            f"(unchanged: {format_value(name, reply.value)})")
     return float(reply.value)
 
 
@@ -196,7 +213,8 @@ def _core_command(port: str, msg: P.Message, timeout: float) -> P.Ack:
         reason = P.CommandStatus(reply.status).name.lower()
         hint = {"faulted": " (latched errors: run `legswing clear` first)",
                 "invalid_params": " (the parameter set does not validate)",
-                "running": " (a trial is already running)"}.get(reason, "")
+                "running": " (a trial is already running: stop the trial first, "
+                           "`legswing stop --port PORT`)"}.get(reason, "")
         raise CommandError(f"{_name(msg).lower()} rejected: {reason}{hint}")
     return reply
 
@@ -215,6 +233,14 @@ def estop(port: str, timeout: float = TIMEOUT_S) -> P.Ack:
 
 def clear_faults(port: str, timeout: float = TIMEOUT_S) -> P.Ack:
     return _core_command(port, P.ClearFaults(), timeout)
+
+
+def get_config(port: str, timeout: float = TIMEOUT_S) -> P.Config:
+    """The firmware's fixed hardware configuration (``rig_config()`` in the firmware)."""
+    reply = request(port, P.GetConfig(), timeout).message
+    if not isinstance(reply, P.Config):
+        raise CommandError(f"unexpected reply {_name(reply)} to GetConfig")
+    return reply
 
 
 def identify(port: str, timeout: float = TIMEOUT_S) -> P.Identity:

@@ -11,9 +11,11 @@ times of loss and recovery) so the run says where its data are missing.
 from __future__ import annotations
 
 import os
+import stat
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import serial
@@ -42,11 +44,30 @@ class Gap:
 
 def open_port(url: str, baudrate: int = DEFAULT_BAUD, timeout: float = READ_TIMEOUT_S) -> Any:
     """An open pyserial port for ``url``; PortError with pyserial's reason."""
+    _check_device_path(url)
     try:
         return serial.serial_for_url(url, baudrate=baudrate, timeout=timeout,
                                      write_timeout=1.0, exclusive=_exclusive(url))
     except (serial.SerialException, OSError, ValueError) as exc:
         raise PortError(f"cannot open {url}: {exc}") from None
+
+
+def _check_device_path(url: str) -> None:
+    """A plain path must be a character device (a tty, a pty): say so before pyserial does."""
+    if "://" in url:
+        return
+    path = Path(url)
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise PortError(f"cannot open {url}: no such device (is it plugged in? "
+                        "`ls /dev/ttyACM*` lists Teensy ports)") from None
+    except OSError as exc:
+        raise PortError(f"cannot open {url}: {exc.strerror}") from None
+    if not stat.S_ISCHR(mode):
+        kind = "a directory" if stat.S_ISDIR(mode) else "a regular file"
+        raise PortError(f"{url} is not a serial port ({kind}); expected a device such as "
+                        "/dev/ttyACM0, a pty, or a pyserial URL such as socket://HOST:PORT")
 
 
 def _exclusive(url: str) -> bool | None:

@@ -27,6 +27,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from legswing.host.record.logger import sigterm_as_interrupt
 from legswing.host.twin.twin import TwinError, TwinOptions, TwinSetup, _Device, _pty, build_setup
 from legswing.host.wire import codec as P
 
@@ -63,7 +64,7 @@ def serve(opts: TwinOptions, *, link: Path | None = None, stop: threading.Event 
             if announce is not None:
                 announce(str(link) if link is not None else port)
             t_end = None if seconds is None else time.monotonic() + seconds
-            with contextlib.suppress(KeyboardInterrupt):
+            with contextlib.suppress(KeyboardInterrupt), sigterm_as_interrupt():
                 while not (stop is not None and stop.is_set()):
                     if t_end is not None and time.monotonic() >= t_end:
                         break

@@ -1,0 +1,62 @@
+"""Day one at the bench: the shipped rig parameters, and docs that name what the code has."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from legswing.host.cli.main import build_parser
+from legswing.host.run.columns import COLUMN_KINDS
+from legswing.host.wire import codec as P
+from legswing.sim.motor import MotorConfig
+from legswing.sim.reference.params import Params, default_params, params_from_mapping, validate
+from legswing.sim.rig import rig_params
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "examples" / "README.md"]
+PARAM_NAMES = {f.name for f in dataclasses.fields(Params)}
+CONFIG_FIELDS = {f.name for f in dataclasses.fields(P.Config)}
+
+
+def test_rig_params_json_is_the_simulated_rigs_controller() -> None:
+    shipped = json.loads((ROOT / "examples" / "rig_params.json").read_text())
+    p = params_from_mapping(shipped, base=default_params())
+    assert validate(p) == 0
+    assert p == rig_params(MotorConfig())  # what `legswing twin --plant rig` runs
+
+
+def test_rig_md_lists_every_value_of_the_shipped_file() -> None:
+    text = (ROOT / "docs" / "rig.md").read_text()
+    shipped = json.loads((ROOT / "examples" / "rig_params.json").read_text())
+    for name, value in shipped.items():
+        said = [float(v) for v in re.findall(rf"`{name} ([-+0-9.e]+)`", text)]
+        assert said and all(v == float(value) for v in said), (name, value, said)
+
+
+def test_rig_md_names_theta_offset_as_firmware_configuration_not_a_parameter() -> None:
+    assert "theta_offset" not in PARAM_NAMES and "theta_offset" in CONFIG_FIELDS
+    text = (ROOT / "docs" / "rig.md").read_text()
+    assert "`loop_max_total_us`" not in text and "loop_max_us" in COLUMN_KINDS
+    assert "`loop_max_us` column" in text
+
+
+def _commands(text: str) -> list[list[str]]:
+    found = []
+    for match in re.finditer(r"`(legswing [^`]+)`|^\s*(legswing [^#\n]+)", text, re.M):
+        words = (match.group(1) or match.group(2)).split()[1:]
+        if words and not words[0].startswith("."):
+            found.append(words)
+    return found
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+def test_every_legswing_command_the_docs_name_exists(doc: Path) -> None:
+    parser = build_parser()
+    subs = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for words in _commands(doc.read_text()):
+        for name in words[0].replace("\\|", "|").split("|"):  # `start\|stop` in a table
+            assert name in subs, f"{doc.name}: `legswing {' '.join(words)}`"
