@@ -26,6 +26,7 @@ _COMMANDS: tuple[str, ...] = (
     "legswing.host.cli.log",
     "legswing.host.cli.params",
     "legswing.host.cli.analysis",
+    "legswing.host.cli.check",
 )
 
 
