@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import numpy as np
 from legswing.sim.imu import ImuConfig, ImuModel
 from legswing.sim.motor import MotorConfig, MotorModel
 from legswing.sim.plant import RigConfig, TickPlant
+from legswing.sim.pool import process_pool
 from legswing.sim.reference.params import Params, Perf, Variant, default_params, validate
 from legswing.sim.tick_loop import run_ticks
 
@@ -121,7 +121,7 @@ def run_rig(
     n = (os.cpu_count() or 1) if workers is None else workers
     if n <= 1:
         return [_job(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=n) as pool:
+    with process_pool(n) as pool:
         return list(pool.map(_job, jobs))
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +20,7 @@ from legswing.sim.event_loop import run_event_loop
 from legswing.sim.linearize import PAPER_BOX, energy_params
 from legswing.sim.metrics import VARIANTS, settle_period, variant_params
 from legswing.sim.pendulum import Pendulum
+from legswing.sim.pool import process_pool
 from legswing.sim.reference.params import Params
 
 
@@ -115,7 +116,7 @@ def run_sweep(
                 results[index] = pts
                 bar.update(1)
         else:
-            with ProcessPoolExecutor(max_workers=n_workers) as pool:
+            with process_pool(n_workers) as pool:
                 futures = [pool.submit(_run_plant_job, job) for job in jobs]
                 for fut in as_completed(futures):
                     index, pts = fut.result()

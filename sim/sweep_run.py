@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from contextlib import contextmanager
 from typing import Any
 
+from legswing.sim.pool import process_pool
 from legswing.sim.sweep_engines import ENGINES, run_block
 from legswing.sim.sweep_grid import SweepSpec, SweepTable, concat_tables
 
@@ -68,7 +69,7 @@ def run_sweep_spec(
             for index, (lo, hi) in enumerate(ranges):
                 done(index, run_block(spec.block(lo, hi), engine))
         else:
-            with ProcessPoolExecutor(max_workers=min(n_workers, len(ranges))) as pool:
+            with process_pool(min(n_workers, len(ranges))) as pool:
                 futures = {pool.submit(run_block, spec.block(lo, hi), engine): i
                            for i, (lo, hi) in enumerate(ranges)}
                 for fut in as_completed(futures):

@@ -46,8 +46,12 @@ def test_pngs_for_one_run_and_for_several(tmp_path: Path, capsys) -> None:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
     out = tmp_path / "figs"
     assert main(["plot", *map(str, runs), "--out", str(out)]) == 0
-    names = sorted(p.name for p in out.iterdir())
+    [folder] = out.iterdir()  # --out: a new plot-* folder in it
+    names = sorted(p.name for p in folder.iterdir())
+    assert folder.name.startswith("plot-")
     assert names == sorted(["3runs_" + FIG7_NAME, "3runs_" + FIG8_NAME])
+    again = plot_runs(runs[:1])  # into the run again: beside the first, never over it
+    assert [p.name for p in again] == ["fig7_error_torque-2.png", "fig8_estimates-2.png"]
     assert str(out) in capsys.readouterr().out
 
 

@@ -138,3 +138,21 @@ def test_a_zero_logged_with_the_wrong_sign_is_a_difference(tmp_path: Path) -> No
     res = verify_run(run)
     assert res.mismatch is not None
     assert (res.mismatch.row, res.mismatch.field) == (i - 1, "u_applied")
+
+
+def test_a_cut_ticks_csv_fails_though_its_rows_match(tmp_path) -> None:
+    import shutil
+
+    from tests.host_device import NativeDevice, capture, record
+
+    stream, _ = capture(400, device=NativeDevice(seed=5))
+    run = record(stream, tmp_path / "runs")
+    assert main(["verify", str(run)]) == 0
+    cut = tmp_path / "cut"
+    shutil.copytree(run, cut)
+    lines = (cut / "ticks.csv").read_bytes().splitlines(keepends=True)
+    (cut / "ticks.csv").write_bytes(b"".join(lines[: len(lines) // 2]))
+    res = verify_run(cut)
+    assert res.mismatch is None and res.verified_ticks > 0  # what is there still matches
+    assert res.missing_rows == len(lines) - len(lines) // 2 and not res.ok
+    assert main(["verify", str(cut)]) == 1

@@ -24,15 +24,45 @@ PATHOLOGICAL_INPUT = """t_us,theta,omega,fresh
 def _replay(tmp_path: Path, text: str, impl: str) -> bytes:
     src = tmp_path / "in.csv"
     src.write_text(text)
-    out = tmp_path / f"out-{impl}.csv"
+    n = len(list(tmp_path.glob("out-*.csv")))
+    out = tmp_path / f"out-{impl}-{n}.csv"  # --out is a new file: never overwritten
     assert main(["replay", str(src), "--impl", impl, "--out", str(out)]) == 0
     return out.read_bytes()
 
 
-@pytest.mark.parametrize("text", [PATHOLOGICAL_INPUT, "", "t_us,theta,omega\n"])
+@pytest.mark.parametrize("text", [PATHOLOGICAL_INPUT])
 def test_pathological_inputs_give_identical_files(tmp_path: Path, text: str) -> None:
     # reference implementation, exact: the two files must be equal byte for byte
     assert _replay(tmp_path, text, "native") == _replay(tmp_path, text, "python")
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("", "is empty; expected a CSV with the header t_us,theta,omega[,fresh]"),
+    ("t_us,theta,omega\n", "has no data rows; expected a CSV with the header"),
+    ("\x00\x01binary\xff", "is not a text CSV (binary data at byte 0)"),
+])
+def test_empty_or_binary_input_exits_2_and_leaves_no_output(tmp_path: Path, text: str,
+                                                             message: str, capsys) -> None:
+    src = tmp_path / "in.csv"
+    src.write_bytes(text.encode("latin-1"))
+    out = tmp_path / "out.csv"
+    assert main(["replay", str(src), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_out_is_checked_before_computing_and_never_overwritten(tmp_path: Path, capsys) -> None:
+    src = tmp_path / "in.csv"
+    src.write_text("t_us,theta,omega\n0,0.1,1.0\n")
+    existing = tmp_path / "existing.csv"
+    existing.write_text("keep me\n")
+    assert main(["replay", str(src), "--out", str(existing)]) == 2
+    assert "exists; it is never overwritten" in capsys.readouterr().err
+    assert existing.read_text() == "keep me\n"
+    assert main(["replay", str(src), "--out", str(tmp_path)]) == 2
+    assert "is a folder; --out takes the name of a new file" in capsys.readouterr().err
+    deep = tmp_path / "missing" / "deeper" / "o.csv"
+    assert main(["replay", str(src), "--out", str(deep)]) == 0 and deep.exists()
 
 
 def test_fresh_column_is_optional(tmp_path: Path) -> None:

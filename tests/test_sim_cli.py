@@ -31,7 +31,7 @@ def test_linearize_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bad_input_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sim", "reproduce", "--out", "/tmp/unused", "--m", "-1"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "legswing sim: --m must be a positive number, got -1.0"
+    assert err == "legswing sim: --mass must be a positive number, got -1.0"
 
 
 def test_reproduce_summary_matches_the_papers_claims(tmp_path: Path) -> None:
@@ -61,8 +61,10 @@ def test_sweep_cli_writes_table_and_heatmap(tmp_path: Path, capsys: pytest.Captu
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "1Mo-1Me-1Ad adaptive" in out and "m \\ c" in out
-    assert (tmp_path / "sweep_settle_2.png").read_bytes()[:8] == PNG
-    rows = json.loads((tmp_path / "sweep.json").read_text())["points"]
+    [folder] = tmp_path.glob("sweep-*")  # --out: a new folder in it, every time
+    assert (folder / "sweep_settle_2.png").read_bytes()[:8] == PNG
+    rows = json.loads((folder / "sweep.json").read_text())["points"]
+    assert main(argv) == 0 and len(list(tmp_path.glob("sweep-*"))) == 2  # nothing overwritten
     assert len(rows) == 2 * 2 * 3 * 2  # grid x grid x variants x {adaptive, fixed}
 
 
@@ -76,8 +78,8 @@ def test_sweep_cli_engines_agree_and_write_a_table(tmp_path: Path) -> None:
     base = ["sim", "sweep", "--grid", "2", "--periods", "6", "--workers", "1", "--no-progress"]
     assert main([*base, "--engine", "native", "--out", str(tmp_path / "n")]) == 0
     assert main([*base, "--engine", "scipy", "--out", str(tmp_path / "s")]) == 0
-    native = (tmp_path / "n" / "sweep.csv").read_text().splitlines()
-    scipy = (tmp_path / "s" / "sweep.csv").read_text().splitlines()
+    native = next((tmp_path / "n").glob("sweep-*/sweep.csv")).read_text().splitlines()
+    scipy = next((tmp_path / "s").glob("sweep-*/sweep.csv")).read_text().splitlines()
     assert native[0].startswith("plant,m,c,start_error,seed,law,settle_2,settle_10,final_error_pct")
     assert len(native) == len(scipy) == 1 + 4 * 6
     for a, b in zip(native[1:], scipy[1:]):
@@ -96,11 +98,12 @@ def test_sweep_cli_monte_carlo_with_seeds_and_parquet(tmp_path: Path, capsys: py
             "--workers", "1", "--no-progress", "--format", "parquet", "--per-period", "--out", str(tmp_path)]
     assert main(argv) == 0
     assert "2Mo-2Me-2Ad adaptive" in capsys.readouterr().out
-    table = pq.read_table(tmp_path / "sweep.parquet").to_pydict()
+    [folder] = tmp_path.glob("sweep-*")
+    table = pq.read_table(folder / "sweep.parquet").to_pydict()
     assert len(table["m"]) == 20 * 2 * 2
     assert set(table["seed"]) == {0, 1} and set(table["start_error"]) == {0.3, -0.2}
     assert "err_5" in table and "err_6" not in table
-    assert (tmp_path / "monte_carlo_settle_2.png").read_bytes()[:8] == PNG
+    assert (folder / "monte_carlo_settle_2.png").read_bytes()[:8] == PNG
 
 
 @pytest.mark.parametrize("extra, message", [

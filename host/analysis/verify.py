@@ -84,10 +84,11 @@ class VerifyResult:
     ops: int = 0
     mismatch: Mismatch | None = None
     notes: list[str] = field(default_factory=list)
+    missing_rows: int = 0  # rows the sidecar counts that ticks.csv does not hold (cut file)
 
     @property
     def ok(self) -> bool:
-        return self.mismatch is None and self.verified_ticks > 0
+        return self.mismatch is None and self.verified_ticks > 0 and self.missing_rows == 0
 
 
 def _show(v: Value) -> str:
@@ -214,6 +215,10 @@ def verify_run(path: Path, run: Run | None = None) -> VerifyResult:
         run = read_run(path)
     cols = run.columns
     res = VerifyResult(path, rows=run.rows)
+    counted = run.sidecar.get("counters", {}).get("rows")
+    if isinstance(counted, int) and counted > run.rows:
+        # the sidecar is written after the rows it counts: more there = rows lost from the file
+        res.missing_rows = counted - run.rows
     need = ("seq", "tick", "t_us", "theta", "omega", "fresh", "hw_faults",
             "op", "op_param", "op_value", "op_status")
     missing = [c for c in need if c not in cols]

@@ -17,7 +17,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folder(s)")
     p.add_argument("--out", type=Path,
-                   help="folder for the PNGs (default: the run, or the first run's parent)")
+                   help="a new plot-YYYYmmdd-HHMMSS-N folder for the PNGs is made in this folder "
+                   "(default: the PNGs go into the run, or the first run's parent, next to any "
+                   "earlier ones: fig7_error_torque-2.png ...)")
     p.set_defaults(func=_plot)
     v = subparsers.add_parser(
         "verify",
@@ -31,9 +33,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 def _plot(args: argparse.Namespace) -> int:
     from legswing.host.analysis.plot import PlotError, plot_runs  # matplotlib only when plotting
+    from legswing.host.run.outputs import output_dir
 
+    for run in args.runs:  # every run is read before a folder is made
+        if not (run / "run.json").is_file():
+            raise UserError(f"{run} is not a run folder (no run.json)")
+    out = output_dir(args.out, "plot") if args.out is not None else None
     try:
-        for path in plot_runs(args.runs, args.out):
+        for path in plot_runs(args.runs, out):
             print(path)
     except (PlotError, RunFolderError) as exc:
         raise UserError(str(exc)) from None
@@ -55,6 +62,11 @@ def _verify(args: argparse.Namespace) -> int:
           f"{res.compared_values}")
     for note in res.notes:
         print(f"note: {note}")
+    if res.missing_rows:
+        print(f"FAIL: ticks.csv holds {res.rows} rows but run.json counts "
+              f"{res.rows + res.missing_rows}: {res.missing_rows} rows are missing from the file "
+              "(cut or copied incompletely); the rows present were checked above")
+        return 1
     if res.mismatch is not None:
         print(f"FAIL: {res.mismatch.describe()}")
         return 1

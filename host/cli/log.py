@@ -102,9 +102,17 @@ def _log_main(args: argparse.Namespace) -> int:
 
 
 def _decode_main(args: argparse.Namespace) -> int:
+    if args.raw.is_dir():
+        raise UserError(f"{args.raw} is a folder; expected a raw capture file (raw.bin, written "
+                        "by `legswing log --raw`)")
     try:
         summary = decode_raw(args.raw, args.out)
     except RunFolderError as exc:
         raise UserError(str(exc)) from None
     print(format_decode_summary(summary))
+    if summary.rows == 0:
+        print(f"legswing decode: no telemetry frame in {args.raw} ({summary.bytes} bytes, "
+              f"{summary.frames} frames); expected a raw capture written by `legswing log --raw`",
+              file=sys.stderr)
+        return 2
     return 0

@@ -2,19 +2,34 @@
 
 Each feature module defines ``register(subparsers)``, adding its
 subcommands with a ``func`` default that takes the parsed arguments and
-returns an exit code. A user error raised as :class:`UserError` is printed
-as one line, never as a traceback.
+returns an exit code.
+
+The one error layer: whatever a command raises reaches the user as one line,
+``legswing COMMAND: <message>``, never as a traceback:
+
+- :class:`UserError` (a mistake in the input, the message names the fix): exit 2;
+- ``OSError`` (a file that cannot be read or written): the file, the reason and
+  the usual fix, exit 2; a ``UnicodeDecodeError`` (a binary file where text was
+  expected) likewise;
+- Ctrl-C (SIGINT): "interrupted", exit 130 (commands that own a run close it
+  first: the logger, the twin);
+- anything else is a bug: one line naming it, exit 1; ``LEGSWING_DEBUG=1``
+  shows the traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
+import os
 import sys
+import traceback
 from collections.abc import Sequence
 
 from legswing import __version__
 from legswing.host.errors import UserError
+from legswing.host.run.folder import RunFolderError
 
 __all__ = ["UserError", "build_parser", "main"]
 
@@ -42,17 +57,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_OS_FIXES = {
+    errno.ENOENT: "check the path (a folder on it does not exist)",
+    errno.EACCES: "choose a place you may write to, or check its permissions",
+    errno.EPERM: "choose a place you may write to, or check its permissions",
+    errno.EROFS: "the file system is read-only: choose another place",
+    errno.EISDIR: "that is a folder: give a file name",
+    errno.ENOTDIR: "a part of the path is a file, not a folder",
+    errno.EEXIST: "it exists already and is never overwritten: choose a new name",
+    errno.ENOSPC: "the disk is full: free space or choose another disk",
+}
+
+
+def describe_os_error(exc: OSError) -> str:
+    """``PATH: reason (fix)`` for an OSError."""
+    where = exc.filename if exc.filename is not None else ""
+    reason = exc.strerror or str(exc)
+    fix = _OS_FIXES.get(exc.errno or -1)
+    return f"{where}: {reason}" + (f" ({fix})" if fix else "") if where else reason
+
+
+def _say(command: str, text: str) -> None:
+    print(f"legswing {command}: {text}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    command = args.command + (f" {args.action}" if getattr(args, "action", None) else "")
     try:
         return int(args.func(args))
-    except UserError as exc:
-        print(f"legswing {args.command}: {exc}", file=sys.stderr)
+    except (UserError, RunFolderError) as exc:
+        _say(args.command, str(exc))
         return 2
     except KeyboardInterrupt:
-        print(f"legswing {args.command}: interrupted", file=sys.stderr)
+        _say(args.command, "interrupted")
         return 130
+    except OSError as exc:
+        _say(command, describe_os_error(exc))
+        return 2
+    except UnicodeDecodeError as exc:
+        _say(command, f"not a text file ({exc.reason} at byte {exc.start}); "
+             "expected UTF-8 text such as CSV or JSON")
+        return 2
+    except Exception as exc:  # a bug: still one line, the traceback on request
+        if os.environ.get("LEGSWING_DEBUG"):
+            traceback.print_exc()
+        _say(command, f"internal error: {type(exc).__name__}: {exc} "
+             "(LEGSWING_DEBUG=1 shows the traceback; please report it)")
+        return 1
 
 
 if __name__ == "__main__":

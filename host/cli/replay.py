@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import codecs
 from pathlib import Path
 
 from legswing.host.analysis.replay import (
@@ -12,7 +13,10 @@ from legswing.host.analysis.replay import (
     replay_file,
 )
 from legswing.host.errors import UserError
+from legswing.host.run.outputs import output_file
 from legswing.host.target.build import TargetError
+
+_EXPECTED = "expected a CSV with the header t_us,theta,omega[,fresh] and one row per 1 kHz tick"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -24,7 +28,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     p.add_argument("input", type=Path, help="sensor stream CSV")
     p.add_argument("--impl", choices=IMPLEMENTATIONS, default="native", help="core implementation")
-    p.add_argument("--out", type=Path, required=True, help="output CSV (one row per input row)")
+    p.add_argument("--out", type=Path, required=True,
+                   help="output CSV, a new file (one row per input row; never overwritten)")
     p.add_argument("--params", type=Path, help="JSON object overriding the default parameters")
     p.set_defaults(func=_main)
 
@@ -43,10 +48,40 @@ def format_summary(s: ReplaySummary) -> str:
     return "\n".join(lines)
 
 
-def _main(args: argparse.Namespace) -> int:
+def _check_text(path: Path) -> None:
+    """A binary or missing input is named before anything is created."""
     try:
-        summary = replay_file(args.input, args.out, args.impl, args.params)
+        with path.open("rb") as handle:
+            head = handle.read(1 << 16)
+    except IsADirectoryError:
+        raise UserError(f"{path} is a folder; {_EXPECTED}") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {path}: {exc.strerror}") from None
+    if not head.strip():
+        raise UserError(f"{path} is empty; {_EXPECTED}")
+    try:
+        if b"\0" in head:
+            raise UnicodeDecodeError("utf-8", head, head.index(b"\0"), head.index(b"\0") + 1, "NUL byte")
+        # a character cut by the 64 KiB boundary is not an error: final=False
+        codecs.getincrementaldecoder("utf-8")().decode(head, final=len(head) < 1 << 16)
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path} is not a text CSV (binary data at byte {exc.start}); "
+                        f"{_EXPECTED}") from None
+
+
+def _main(args: argparse.Namespace) -> int:
+    _check_text(args.input)
+    out = output_file(args.out)  # before the computing: a bad --out fails now
+    try:
+        summary = replay_file(args.input, out, args.impl, args.params)
     except (ReplayInputError, TargetError) as exc:  # bad input, or no ARM toolchain/QEMU
+        out.unlink(missing_ok=True)  # created above, empty or partial: not a result
         raise UserError(str(exc)) from None
+    except BaseException:
+        out.unlink(missing_ok=True)
+        raise
+    if summary.ticks == 0:
+        out.unlink(missing_ok=True)
+        raise UserError(f"{args.input} has no data rows; {_EXPECTED}")
     print(format_summary(summary))
     return 0

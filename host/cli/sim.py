@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from legswing.host.errors import UserError
+from legswing.host.run.outputs import output_dir
 from legswing.sim.reference.params import Formulation, Params, ParamStatus, validate
 
 _FORMULATIONS = {"delta": Formulation.DELTA, "affine": Formulation.AFFINE}
@@ -35,8 +36,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     rep = sub.add_parser("reproduce", help="Fig. 4(a-d), 5(a-b) and summary.json")
     rep.add_argument("--out", type=Path, required=True, help="output folder")
     rep.add_argument("--start-error", type=float, default=0.3, help="z(0) = (1 + E) z0 (default 0.3)")
-    rep.add_argument("--m", type=float, default=1.889, help="plant mass (kg), paper: 1.889")
-    rep.add_argument("--c", type=float, default=0.0889, help="plant damping, paper: 0.0889")
+    # --mass/--damping as in `legswing twin`; --m/--c kept for the scripts that use them
+    rep.add_argument("--mass", "--m", dest="m", type=float, default=1.889,
+                     help="plant mass (kg), paper: 1.889")
+    rep.add_argument("--damping", "--c", dest="c", type=float, default=0.0889,
+                     help="viscous damping c (N*m*s/rad), paper: 0.0889")
     _common(rep, periods=20)
     rep.set_defaults(func=_reproduce)
 
@@ -103,7 +107,9 @@ def _common(p: argparse.ArgumentParser, periods: int | bool) -> None:
     p.add_argument("--energy-mass", choices=("model", "plant"), default="model",
                    help="mass in E: m_hat (firmware, default) or the plant's m (paper Sec. 3.4.2)")
     if periods:
-        p.add_argument("--periods", type=int, default=int(periods), help=f"swing periods (default {periods})")
+        # --swings as in `legswing twin` (one swing = one period); --periods kept
+        p.add_argument("--swings", "--periods", dest="periods", type=int, default=int(periods),
+                       help=f"full swings (periods) to simulate (default {periods})")
 
 
 def _params(args: argparse.Namespace) -> Params:
@@ -175,16 +181,17 @@ def _pair(v: list[float]) -> str:
 def _reproduce(args: argparse.Namespace) -> int:
     from legswing.sim.reproduce import ReproduceConfig, reproduce
 
-    _positive(args.m, "--m")
+    _positive(args.m, "--mass")
     if not (args.c >= 0):
-        raise UserError(f"--c must be >= 0, got {args.c}")
+        raise UserError(f"--damping must be >= 0, got {args.c}")
     if args.periods < 1:
-        raise UserError("--periods must be at least 1")
+        raise UserError("--swings must be at least 1")
     config = ReproduceConfig(
         _params(args), m=args.m, c=args.c, periods=args.periods,
         start_error=args.start_error, energy_mass=args.energy_mass,
     )
-    result = reproduce(args.out, config)
+    out = output_dir(args.out, "reproduce")
+    result = reproduce(out, config)
     print(f"{'variant':14} {'mode':9} {'settle_2':>8} {'settle_10':>9} {'final %':>9}")
     for variant, modes in result.items():
         for mode, entry in modes.items():
@@ -192,7 +199,7 @@ def _reproduce(args: argparse.Namespace) -> int:
                 f"{variant:14} {mode:9} {_cell(entry['settle_2']):>8} {_cell(entry['settle_10']):>9} "
                 f"{entry['error_pct'][-1]:>9.3f}"
             )
-    print(f"wrote {args.out}/summary.json and figures fig4a-d, fig5a-c")
+    print(f"wrote {out}/summary.json and figures fig4a-d, fig5a-c")
     return 0
 
 
@@ -222,7 +229,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from legswing.sim.sweep_run import DaskMissing, run_sweep_spec
 
     if args.grid < 1 or args.periods < 1:
-        raise UserError("--grid and --periods must be at least 1")
+        raise UserError("--grid and --swings must be at least 1")
     for name in ("workers", "block", "monte_carlo"):
         value = getattr(args, name)
         if value is not None and value < 1:
@@ -251,23 +258,29 @@ def _sweep(args: argparse.Namespace) -> int:
     plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
     spec = SweepSpec(params, plants, laws=laws, start_errors=starts, seeds=tuple(range(args.seeds)),
                      noise_sd=args.noise, periods=args.periods, energy_mass=args.energy_mass)
+    if args.format == "parquet":
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise UserError("--format parquet needs pyarrow: pip install 'legswing[parquet]'") from None
+    out = output_dir(args.out, "sweep")  # before the computing: a bad --out fails now
     try:
         table = run_sweep_spec(spec, args.engine, workers=args.workers, scheduler=args.scheduler,
                                progress=not args.no_progress, block_plants=args.block)
-        path = write_table(table, args.out / f"sweep.{args.format}", args.format, args.per_period)
+        path = write_table(table, out / f"sweep.{args.format}", args.format, args.per_period)
     except (DaskMissing, ParquetMissing) as exc:
         raise UserError(str(exc)) from None
     if plants.grid_shape is not None:
         print(format_grid_table(table))
-        figure = grid_heatmap(table, args.out / "sweep_settle_2.png")
+        figure = grid_heatmap(table, out / "sweep_settle_2.png")
         cols = table_columns(table)
         rows = [{k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in cols.items()}
                 for i in range(len(cols["m"]))]
-        (args.out / "sweep.json").write_text(
+        (out / "sweep.json").write_text(
             json.dumps({"periods": args.periods, "engine": args.engine, "points": rows}, indent=1) + "\n")
     else:
         print(format_summary(table))
-        figure = monte_carlo_figure(table, args.out / "monte_carlo_settle_2.png")
+        figure = monte_carlo_figure(table, out / "monte_carlo_settle_2.png")
     print(f"wrote {path} and {figure}")
     return 0
 
@@ -298,13 +311,14 @@ def _rig(args: argparse.Namespace) -> int:
     if args.seeds < 2:
         raise UserError("--seeds must be at least 2 (a standard deviation needs two trials)")
     setup = RigSetup(rig=RigConfig(springs=args.springs), base=_params(args), duration_s=args.duration)
+    out = output_dir(args.out, "rig")  # before the computing: a bad --out fails now
     trials = run_rig(setup, RIG_MASSES, tuple(range(args.seeds)), workers=args.workers)
     summary = summarize(trials)
-    paths = plot_rig(trials, args.out)
-    (args.out / "rig_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    paths = plot_rig(trials, out)
+    (out / "rig_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(f"{'case':22} {'mean |error| last 10 swings':>28} {'torque sd':>10}  a/b at the end")
     for key, entry in summary.items():
         gains = " ".join(f"{g:.2f}" for g in entry["gain_final"])
         print(f"{key:22} {entry['tail_abs_error_pct']:>27.2f}% {entry['tail_torque_sd']:>10.3f}  {gains}")
-    print("wrote " + ", ".join(str(p) for p in paths) + f", {args.out / 'rig_summary.json'}")
+    print("wrote " + ", ".join(str(p) for p in paths) + f", {out / 'rig_summary.json'}")
     return 0

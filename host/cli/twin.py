@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -71,12 +72,34 @@ def _main(args: argparse.Namespace) -> int:
         return _serve(opts, args.link)
     if args.link is not None:
         raise UserError("--link goes with --serve")
+    _check_out(args.out)
     try:
         result = run_twin(opts, args.out, progress=sys.stderr)
     except (TwinError, QemuSihError, TargetError) as exc:
         raise UserError(str(exc)) from None
     print(format_result(result))
+    if result.swings == 0:
+        print(f"legswing twin: no swing completed: the pendulum never crossed the bottom rising "
+              f"after the start ({opts.plant} plant"
+              + (f", damping {opts.damping:g} N*m*s/rad" if opts.damping is not None else "")
+              + "); a run without swings verifies nothing about the controller", file=sys.stderr)
+        return 1
     return 0 if result.verify_ok else 1
+
+
+def _check_out(out: Path) -> None:
+    """--out: a folder (made if needed) that receives a new run folder; checked before the run."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file; --out takes a folder, in which a new "
+                        "run-YYYYmmdd-HHMMSS-N folder is created")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".legswing-write-test-{os.getpid()}"
+        probe.mkdir()
+        probe.rmdir()
+    except OSError as exc:
+        raise UserError(f"--out {out}: cannot write there: {exc.strerror} "
+                        "(choose a folder you may write to)") from None
 
 
 def _serve(opts: TwinOptions, link: Path | None) -> int:

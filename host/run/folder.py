@@ -31,8 +31,8 @@ class RunFolderError(RuntimeError):
     """A run folder cannot be created or read; the message names the path."""
 
 
-def create_run_dir(parent: Path, now: float | None = None) -> Path:
-    """Create and return a fresh ``parent/run-<local time>-<N>`` directory."""
+def create_run_dir(parent: Path, now: float | None = None, prefix: str = "run") -> Path:
+    """Create and return a fresh ``parent/<prefix>-<local time>-<N>`` directory."""
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -41,7 +41,7 @@ def create_run_dir(parent: Path, now: float | None = None) -> Path:
         raise RunFolderError(f"{parent} is not a directory")
     stamp = time.strftime("%Y%m%d-%H%M%S", time.localtime(now))
     for n in range(1, _MAX_PER_SECOND + 1):
-        path = parent / f"run-{stamp}-{n}"
+        path = parent / f"{prefix}-{stamp}-{n}"
         try:
             os.mkdir(path)
         except FileExistsError:
