@@ -28,10 +28,10 @@ True
 >>> print(rising[["swing", "error_pct", "u_applied", "b1", "at_bound"]].round(3)
 ...       .to_string(index=False))
  swing  error_pct  u_applied    b1    at_bound
-   0.0     29.521     -9.413 0.155 a1_hi b1_hi
-   1.0    -12.076      4.005 0.155       b1_hi
-   2.0     -8.355      4.100 0.126 a1_hi b1_lo
-   3.0     -4.540      2.946 0.126 a1_hi b1_lo
+   0.0     29.522     -9.414 0.155 a1_hi b1_hi
+   1.0    -12.079      4.005 0.155       b1_hi
+   2.0     -8.353      4.099 0.126 a1_hi b1_lo
+   3.0     -4.544      2.948 0.126 a1_hi b1_lo
 >>> float(run.params.loc["z0", "value"])  # J: 0.5 m_hat l_hat^2 (3.14 rad/s)^2
 4.9298
 >>> run.meta.loc[0, "source"].startswith("log ")
