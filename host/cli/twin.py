@@ -78,6 +78,8 @@ def _main(args: argparse.Namespace) -> int:
     except (TwinError, QemuSihError, TargetError) as exc:
         raise UserError(str(exc)) from None
     print(format_result(result))
+    if result.interrupted:
+        return 130
     if result.swings == 0:
         print(f"legswing twin: no swing completed: the pendulum never crossed the bottom rising "
               f"after the start ({opts.plant} plant"

@@ -133,12 +133,20 @@ def sigterm_as_interrupt() -> Iterator[None]:
     def _raise(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
 
+    def _finished(signum: int, frame: Any) -> None:
+        raise SourceFinished
+
     old = {sig: signal.signal(sig, _raise) for sig in (signal.SIGINT, signal.SIGTERM)}
+    old[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, _finished)
     try:
         yield
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+class SourceFinished(KeyboardInterrupt):
+    """SIGUSR1: the program feeding the port (the twin) is done; the run ends as "source finished"."""
 
 
 def log(
@@ -281,6 +289,8 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
                 line = status_line(snap, meter.rate())
                 status.write(("\r\x1b[K" + line) if tty else line + "\n")
                 status.flush()
+    except SourceFinished:
+        return "source finished"
     except KeyboardInterrupt:
         return "interrupted"
     finally:

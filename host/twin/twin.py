@@ -157,6 +157,7 @@ class TwinResult:
     sim_seconds: float
     wall_seconds: float  # the whole run: logger start to the figures written
     loop_seconds: float = 0.0  # the tick loop alone (IMU, firmware, plant, pty writes)
+    interrupted: bool = False  # Ctrl-C ended the trial before its swings
 
     @property
     def real_time_factor(self) -> float:
@@ -432,14 +433,20 @@ def _die_with_parent() -> None:
         ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
-def _start_logger(port: str, out: Path, realtime: bool, run_file: Path) -> subprocess.Popen[str]:
+def _start_logger(port: str, out: Path, realtime: bool, run_file: Path,
+                  udp: str | None = None) -> subprocess.Popen[str]:
     cmd = [sys.executable, "-m", "legswing", "log", "--port", port, "--out", str(out), "--raw",
            "--status-every", "3600", "--run-file", str(run_file)]
+    if udp is not None:  # watched the way a logged rig is: `legswing log --udp`
+        cmd += ["--udp", udp]
     if not realtime:
         cmd.append("--no-host-time")
     preexec = _die_with_parent if sys.platform.startswith("linux") else None
+    # its own session: a Ctrl-C in the terminal reaches the twin only, which then
+    # ends the logger itself, so that the run's sidecar is closed and right
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=preexec)  # noqa: PLW1509 - only a prctl, no locks
+                            preexec_fn=preexec,  # noqa: PLW1509 - only a prctl, no locks
+                            start_new_session=True)
 
 
 def _pending_input(slave: int) -> int:
@@ -450,12 +457,15 @@ def _pending_input(slave: int) -> int:
     return int(struct.unpack("i", buf)[0])
 
 
-def _stop_logger(logger: subprocess.Popen[str], slave: int) -> tuple[str, str]:
+def _stop_logger(logger: subprocess.Popen[str], slave: int,
+                 finished: bool = True) -> tuple[str, str]:
+    """End the logger once it has read everything: SIGUSR1 "source finished", else SIGTERM."""
     deadline = time.monotonic() + 10.0
     while _pending_input(slave) > 0 and time.monotonic() < deadline:
         time.sleep(0.02)  # let the logger read everything the firmware sent
-    time.sleep(0.3)  # and write it
-    logger.send_signal(signal.SIGTERM)  # handled by the logger whatever it inherited
+    time.sleep(0.3 if finished else 0.05)  # and write it (after Ctrl-C: be quick)
+    # handled by the logger whatever it inherited: SIGUSR1 "source finished", SIGTERM "interrupted"
+    logger.send_signal(signal.SIGUSR1 if finished else signal.SIGTERM)
     try:
         out, err = logger.communicate(timeout=15.0)
     except subprocess.TimeoutExpired:
@@ -491,7 +501,8 @@ def _progress(stream: TextIO | None, text: str) -> None:
         stream.flush()
 
 
-def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> TwinResult:
+def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None,
+             udp: str | None = None) -> TwinResult:
     """Run the twin, record it with `legswing log`, verify and plot the run."""
     setup = build_setup(opts)
     if opts.speed not in SPEEDS:
@@ -501,20 +512,22 @@ def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None) -> Tw
     wall0 = time.monotonic()
     plotter = _Plotter()  # forked before the pty opens: it holds none of its ends
     try:
-        return _run_trial(opts, out, progress, setup, realtime, wall0, plotter)
+        return _run_trial(opts, out, progress, setup, realtime, wall0, plotter, udp)
     finally:
         plotter.close()
 
 
 def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: TwinSetup,
-               realtime: bool, wall0: float, plotter: _Plotter) -> TwinResult:
+               realtime: bool, wall0: float, plotter: _Plotter,
+               udp: str | None = None) -> TwinResult:
+    interrupted = False
     with _pty() as (master, slave, port), tempfile.TemporaryDirectory(prefix="legswing-twin-") as tmp:
         run_file = Path(tmp) / "run.json"
         # The device first (QEMU takes a moment): the logger's handshake
         # must be answered at once, or its retries would add host frames.
         dev = _Device(setup, master, realtime, opts.target)
         try:
-            logger = _start_logger(port, out, realtime, run_file)
+            logger = _start_logger(port, out, realtime, run_file, udp)
         except BaseException:
             dev.backend.close()
             raise
@@ -534,50 +547,66 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
             _set_params(dev, port, setup.params)
             reply = dev.command(port, P.Start())
             if not isinstance(reply, P.Ack) or reply.status != P.CommandStatus.OK:
-                raise TwinError(f"the firmware refused Start: {reply}")
+                why = (P.CommandStatus(reply.status).name.lower()
+                       if isinstance(reply, P.Ack) else type(reply).__name__)
+                raise TwinError(f"the firmware refused Start: {why} (`legswing clear` clears "
+                                "latched errors; the parameter set must validate)")
             dev.release()
             limit = int(opts.swings * MAX_SIM_S_PER_SWING * 1000)
             start_tick = dev.tick_count
             shown = -1
-            while dev.rising_events < opts.swings and dev.tick_count - start_tick < limit:
-                dev.free_run(100)
-                if dev.rising_events != shown and dev.rising_events % 5 == 0:
-                    shown = dev.rising_events
-                    _progress(progress, f"  swing {shown}/{opts.swings} at t = {dev.sim_seconds:.1f} s")
-            dev.command(port, P.Stop())
-            dev.free_run(STOP_TAIL_TICKS)
-            _, logged = _stop_logger(logger, slave)
+            try:
+                while dev.rising_events < opts.swings and dev.tick_count - start_tick < limit:
+                    dev.free_run(100)
+                    if dev.rising_events != shown and dev.rising_events % 5 == 0:
+                        shown = dev.rising_events
+                        _progress(progress,
+                                  f"  swing {shown}/{opts.swings} at t = {dev.sim_seconds:.1f} s")
+            except KeyboardInterrupt:  # Ctrl-C: stop the trial, close the run, summarise
+                interrupted = True
+                _progress(progress, f"  interrupted at swing {dev.rising_events}: stopping")
+                dev.realtime = False
+            if not interrupted:  # after Ctrl-C the simulated trial just ends: be quick
+                dev.command(port, P.Stop())
+                dev.free_run(STOP_TAIL_TICKS)
+            _, logged = _stop_logger(logger, slave, finished=not interrupted)
             for line in logged.splitlines():
                 if line.startswith("device:"):  # what the logger says the firmware is
                     _progress(progress, "logger: " + line)
             run = _run_path(run_file)
         except BaseException:
-            if logger.poll() is None:
-                logger.kill()
-                logger.wait()
+            if logger.poll() is None:  # still close the run: the sidecar's end and row count
+                logger.send_signal(signal.SIGTERM)
+                try:
+                    logger.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    logger.kill()
+                    logger.wait()
             raise
         finally:
             dev.backend.close()
-    result = _summarise(run, dev, plotter)
+    _write_twin_json(run, opts, setup, None)  # the figures' titles name plant, seed and noise
+    result = _summarise(run, dev, plotter, full=not interrupted)
     # The real-time factor over the whole run: recording, verify and plots too.
     result = dataclasses.replace(result, wall_seconds=time.monotonic() - wall0,
-                                 loop_seconds=dev.loop_seconds)
+                                 loop_seconds=dev.loop_seconds, interrupted=interrupted)
     _write_twin_json(run, opts, setup, result)
     return result
 
 
-def _summarise(run: Path, dev: _Device, plotter: _Plotter) -> TwinResult:
+def _summarise(run: Path, dev: _Device, plotter: _Plotter, full: bool = True) -> TwinResult:
+    """The run's numbers; ``full=False`` (after Ctrl-C) skips verify and the figures."""
     from legswing.host.analysis.swings import swings_of
     from legswing.host.analysis.verify import verify_run
     from legswing.host.run.read import read_run
 
-    figures_done = plotter.draw(run)  # reads and draws in its own process
+    figures_done = plotter.draw(run) if full else (lambda: [])  # in its own process
     r = read_run(run)  # read once here: the summary and verify share it
     sw = swings_of(r)
     errors = sw.error_up[1 - sw.first_swing:]  # swing 1, 2, ...: without the start (swing 0)
     settle = {pct: _settle_index(errors, pct) for pct in SETTLE_PCT}
     counters = r.sidecar.get("counters", {})
-    v = verify_run(run, r)
+    v = verify_run(run, r) if full else None
     figures = figures_done()
     return TwinResult(
         run=run,
@@ -590,8 +619,9 @@ def _summarise(run: Path, dev: _Device, plotter: _Plotter) -> TwinResult:
         frames=int(counters.get("telemetry_frames", 0)),
         dropped=int(counters.get("dropped_frames", 0)),
         damaged=int(counters.get("bad_frames", 0)),
-        verify_ok=v.ok,
-        verify_text=(f"{v.verified_ticks} ticks, {v.decisions} decisions bit for bit"
+        verify_ok=v.ok if v is not None else False,
+        verify_text=("skipped after Ctrl-C: `legswing verify RUN` checks it" if v is None else
+                     f"{v.verified_ticks} ticks, {v.decisions} decisions bit for bit"
                      if v.ok else (v.mismatch.describe() if v.mismatch else "; ".join(v.notes))),
         figures=figures,
         sim_seconds=dev.sim_seconds,
@@ -675,14 +705,28 @@ def _settle_index(errors: np.ndarray, pct: float) -> int | None:
     return None
 
 
-def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinResult) -> None:
-    """What was simulated and what came out: simulated quantities only, so it is reproducible."""
-    data = {
+def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinResult | None) -> None:
+    """What was simulated and what came out: simulated quantities only, so it is reproducible.
+
+    Written twice: before the summary (what was simulated: the figures' titles
+    read it) and with the results.
+    """
+    data: dict[str, Any] = {
         "options": dataclasses.asdict(opts),
         "plant": setup.description,
         "initial_state": {"theta": setup.initial[0], "omega": setup.initial[1]},
         "imu": dataclasses.asdict(setup.imu),
         "firmware_config": setup.firmware_config,
+    }
+    if res is not None:
+        data.update(_result_json(res))
+    tmp = run / "twin.json.tmp"
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, run / "twin.json")
+
+
+def _result_json(res: TwinResult) -> dict[str, Any]:
+    return {
         "simulated_seconds": res.sim_seconds,
         "swings": res.swings,
         "settle_swing": {f"{pct:g}%": swing for pct, swing in res.settle_swing.items()},
@@ -693,10 +737,8 @@ def _write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRe
         "frames": res.frames,
         "dropped_frames": res.dropped,
         "verify_ok": res.verify_ok,
+        "interrupted": res.interrupted,
     }
-    tmp = run / "twin.json.tmp"
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, run / "twin.json")
 
 
 def format_result(res: TwinResult) -> str:
@@ -706,7 +748,7 @@ def format_result(res: TwinResult) -> str:
     final = f"{res.final_error_pct:+.2f} %" if res.final_error_pct is not None else "n/a"
     lines = [
         f"run: {res.run}",
-        f"swings: {res.swings}",
+        f"swings: {res.swings}" + (" (interrupted by Ctrl-C)" if res.interrupted else ""),
         "settled (|error| stays below): "
         + ", ".join(band(pct, n) for pct, n in res.settle_swing.items()),
         f"final error: {final}"
@@ -716,10 +758,13 @@ def format_result(res: TwinResult) -> str:
            and res.mean_abs_error_last10_pct is not None else ""),
         f"frames sent: {res.frames_sent}, recorded: {res.frames}, dropped: {res.dropped}, "
         f"damaged: {res.damaged}",
-        f"verify: {'passed' if res.verify_ok else 'FAILED'} ({res.verify_text})",
+        (f"verify: skipped after Ctrl-C (`legswing verify {res.run}` checks it)"
+         if res.interrupted else
+         f"verify: {'passed' if res.verify_ok else 'FAILED'} ({res.verify_text})"),
         f"simulated {res.sim_seconds:.1f} s in {res.wall_seconds:.1f} s wall "
         f"(real-time factor {res.real_time_factor:.1f} over the whole run; "
         f"the tick loop alone {res.loop_real_time_factor:.1f})",
-        "figures: " + ", ".join(str(p) for p in res.figures),
+        "figures: " + (", ".join(str(p) for p in res.figures) or
+                       "none after Ctrl-C: `legswing plot RUN` draws them"),
     ]
     return "\n".join(lines)
