@@ -142,3 +142,22 @@ def test_the_served_twin_is_watched_the_same_way(tmp_path) -> None:
     assert twin.returncode == 0
     assert any(d.get("mode") == 1.0 for d in got)  # running: the start went through the logger
     assert any("error_pct" in d for d in got)  # and the pendulum swings
+
+
+def test_a_twin_run_streams_to_udp_too(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    sock, port = _receiver()
+    try:
+        twin = subprocess.Popen([sys.executable, "-m", "legswing", "twin", "--swings", "3",
+                                 "--out", str(tmp_path), "--udp", f"127.0.0.1:{port}"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        got = []
+        while twin.poll() is None:
+            got += _drain(sock, 0.5)
+        got += _drain(sock, 0.5)
+        assert twin.returncode == 0, twin.stderr.read() if twin.stderr else ""
+    finally:
+        sock.close()
+    assert len(got) > 500 and sum("error_pct" in d for d in got) >= 3

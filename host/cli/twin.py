@@ -55,6 +55,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                    help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
     p.add_argument("--out", type=Path, default=Path("runs"),
                    help="folder that receives the run folder (default ./runs)")
+    p.add_argument("--udp", metavar="HOST:PORT",
+                   help="stream the run to PlotJuggler as `legswing log --udp` does (use with "
+                   "--speed realtime to watch it at the pendulum's pace)")
     p.add_argument("--serve", action="store_true",
                    help="practice target: run the firmware and pendulum on a pty in real time, "
                    "print the port and wait for `legswing log`, `params`, `start` (Ctrl-C ends)")
@@ -73,8 +76,15 @@ def _main(args: argparse.Namespace) -> int:
     if args.link is not None:
         raise UserError("--link goes with --serve")
     _check_out(args.out)
+    if args.udp is not None:
+        from legswing.host.record.live import parse_udp_target
+
+        try:
+            parse_udp_target(args.udp)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
     try:
-        result = run_twin(opts, args.out, progress=sys.stderr)
+        result = run_twin(opts, args.out, progress=sys.stderr, udp=args.udp)
     except (TwinError, QemuSihError, TargetError) as exc:
         raise UserError(str(exc)) from None
     print(format_result(result))
