@@ -98,12 +98,17 @@ def plot_figures(runs: dict[str, dict[str, EventTrace]], out_dir: Path, config: 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     start = f"start {100 * config.start_error:+.0f} %"
+    about = (f"plant: point mass m = {config.m:g} kg, c = {config.c:g} N m s/rad, l = 1 m; "
+             "no IMU noise (seed n/a)")
 
     def finish(fig: Any, ax: Any, name: str, title: str, ylabel: str) -> None:
         from matplotlib.ticker import MaxNLocator
 
+        if "error" in ylabel:  # the ±2 % (paper) and ±5 % bands
+            ax.axhspan(-5.0, 5.0, color="0.85", alpha=0.5, lw=0, label="±5 %")
+            ax.axhspan(-2.0, 2.0, color="0.65", alpha=0.5, lw=0, label="±2 %")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_title(title, fontsize=11)
+        ax.set_title(title + "\n" + about, fontsize=9)
         ax.set_xlabel("swing period")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)

@@ -70,6 +70,10 @@ class RigTrial:
     t: list[float]  # time of each swing's event (s)
     a: list[float]  # a-hat after each swing
     b: list[float]  # b-hat after each swing
+    c: list[float] = dataclasses.field(default_factory=list)  # c-hat after each swing
+    # projection bounds of model 1: name -> (lo, hi), for the figures
+    bounds: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    noise: str = ""  # the IMU model, for the figures' titles
 
 
 @dataclass(frozen=True)
@@ -97,12 +101,16 @@ def run_trial(setup: RigSetup, added_mass: float, seed: int, adaptive: bool) -> 
     z = log.array("z")[rows]
     a = [row[0] for row in (log.columns["a"][i] for i in rows)]
     b = [row[0] for row in (log.columns["b"][i] for i in rows)]
+    c = [row[0] for row in (log.columns["c"][i] for i in rows)]
+    bounds = {k: (float(getattr(p, f"{k}1_lo")), float(getattr(p, f"{k}1_hi"))) for k in "abc"}
+    imu = setup.imu
     return RigTrial(
         added_mass, seed, adaptive,
         [float(100.0 * (v - p.z0) / p.z0) for v in z],
         [float(v) for v in log.array("u_applied")[rows]],
         [float(v) for v in log.array("t")[rows]],
-        [float(v) for v in a], [float(v) for v in b],
+        [float(v) for v in a], [float(v) for v in b], [float(v) for v in c], bounds,
+        f"IMU noise sd {imu.theta_noise_sd:.2g} rad, {imu.omega_noise_sd:.2g} rad/s",
     )
 
 
@@ -154,7 +162,12 @@ def summarize(trials: list[RigTrial], tail: int = 10) -> dict[str, Any]:
 
 
 def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
-    """fig7_error_torque.png and fig8_parameters.png, laid out as the paper's."""
+    """fig7_error_torque.png and fig8_parameters.png, laid out as the paper's.
+
+    Fig. 7: error and torque per swing, mean ± 1 sd over the seeds, over the ±2 %
+    and ±5 % bands; Fig. 8: â, b̂ and ĉ per swing, one line per trial, with
+    their projection bounds (orange) and the non-adaptive values (dashed).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -162,20 +175,29 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
     from matplotlib.ticker import MaxNLocator
 
     masses = sorted({t.added_mass for t in trials})
+    seeds = sorted({t.seed for t in trials})
+    noise = "; ".join(sorted({t.noise for t in trials if t.noise})) or "IMU noise: default model"
+    about = (f"plant: bench rig (0.6 m bar + added mass); variant 1Mo-1Me-1Ad; seeds "
+             f"{seeds[0]}..{seeds[-1]}; {noise}")
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
 
-    fig, axes = plt.subplots(2, len(masses), figsize=(11, 7), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(2, len(masses), figsize=(11, 7.4), sharex=True, squeeze=False)
     panel = iter("abcd")
     for row, (field, label) in enumerate((("error_pct", "error (%)"), ("torque", "torque (N m)"))):
         for col, mass in enumerate(masses):
             ax = axes[row][col]
-            for adaptive, color, style, name in ((False, "tab:blue", "--", "non-adaptive"), (True, "tab:red", "-", "adaptive (1Mo-1Me-1Ad)")):
+            if row == 0:
+                ax.axhspan(-5.0, 5.0, color="0.85", alpha=0.5, lw=0, label="±5 %")
+                ax.axhspan(-2.0, 2.0, color="0.65", alpha=0.5, lw=0, label="±2 %")
+            for adaptive, color, style, marker, name in (
+                    (False, "tab:blue", "--", "s", "non-adaptive"),
+                    (True, "tab:red", "-", "o", "adaptive (1Mo-1Me-1Ad)")):
                 sel = [t for t in trials if t.added_mass == mass and t.adaptive == adaptive]
                 data = _stack([getattr(t, field) for t in sel])
                 k = np.arange(data.shape[1])
                 mean, sd = data.mean(axis=0), data.std(axis=0, ddof=1)
-                ax.plot(k, mean, style, color=color, label=name, lw=1.8)
+                ax.plot(k, mean, style, color=color, marker=marker, ms=3, label=name, lw=1.6)
                 ax.fill_between(k, mean - sd, mean + sd, color=color, alpha=0.2, lw=0)
             if row == 0:
                 ax.axhline(0.0, color="k", lw=0.6)
@@ -188,24 +210,35 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
-    fig.suptitle("Rig: error and torque per swing, five seeds, mean $\\pm$ 1 sd (cf. paper Fig. 7)")
+    fig.suptitle("Rig: error and torque per swing, mean $\\pm$ 1 sd over the seeds (cf. paper Fig. 7)\n"
+                 + about, fontsize=10)
     paths.append(_save(fig, out_dir / "fig7_error_torque.png"))
 
-    fig, axes = plt.subplots(2, len(masses), figsize=(11, 7), sharex=True, squeeze=False)
-    panel = iter("abcd")
-    for row, (field, label, fixed) in enumerate((("a", r"$\hat a$", 0.7), ("b", r"$\hat b$", 0.1546))):
+    fig, axes = plt.subplots(3, len(masses), figsize=(11, 9), sharex=True, squeeze=False)
+    panel = iter("abcdef")
+    fixed = {"a": 0.7, "b": 0.1546, "c": 0.0}  # rig_params(): a1, b1 (default), c starts at 0
+    for row, (field, label) in enumerate((("a", r"$\hat a$"), ("b", r"$\hat b$"), ("c", r"$\hat c$"))):
         for col, mass in enumerate(masses):
             ax = axes[row][col]
-            for t in (t for t in trials if t.added_mass == mass and t.adaptive):
-                ax.step(t.t, getattr(t, field), where="post", lw=1.4, label=f"seed {t.seed}")
-            ax.axhline(fixed, color="k", ls="--", lw=1.2, label="non-adaptive")
+            adaptive = [t for t in trials if t.added_mass == mass and t.adaptive]
+            for t in adaptive:
+                values = getattr(t, field)
+                ax.step(np.arange(len(values)), values, where="post", lw=1.3, label=f"seed {t.seed}")
+            lo_hi = adaptive[0].bounds.get(field) if adaptive and adaptive[0].bounds else None
+            if lo_hi is not None:
+                for i, v in enumerate(lo_hi):
+                    ax.axhline(v, color="tab:orange", lw=2.5, alpha=0.45,
+                               label="projection bounds" if i == 0 else None)
+            ax.axhline(fixed[field], color="k", ls="--", lw=1.0, label="non-adaptive / initial")
             ax.set_title(f"({next(panel)}) added mass {mass:g} kg", fontsize=10)
             ax.set_ylabel(label)
-            if row == 1:
-                ax.set_xlabel("time (s)")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            if row == 2:
+                ax.set_xlabel("iteration (swing)")
             ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=7, ncol=2)
-    fig.suptitle("Rig: adapted parameters over time, one line per trial (cf. paper Fig. 8)")
+    fig.suptitle("Rig: adapted parameters per swing, one line per trial (cf. paper Fig. 8)\n" + about,
+                 fontsize=10)
     paths.append(_save(fig, out_dir / "fig8_parameters.png"))
     return paths
 
