@@ -10,6 +10,7 @@ value, a refused command or no reply within ``timeout`` raises
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import time
@@ -144,9 +145,12 @@ def parse_value(name: str, text: str) -> float:
     if name == "variant":
         if text in P.VARIANTS:
             return float(P.VARIANTS[text])
-        codes = {str(code): code for code in P.VARIANTS.values()}
-        if text.strip() in codes:
-            return float(codes[text.strip()])
+        try:
+            number = float(text)
+        except ValueError:
+            number = math.nan
+        if number.is_integer():
+            return number  # a code: the firmware says whether it knows it (bad_enum)
         raise ValueError(f"variant: {text!r} is not a variant; expected one of "
                          f"{', '.join(P.VARIANTS)} (or its number "
                          f"{', '.join(str(c) for c in P.VARIANTS.values())})")
