@@ -89,8 +89,9 @@ def test_runs_of_different_plants_are_drawn_apart_with_a_warning(tmp_path: Path,
     err = capsys.readouterr().err
     assert "2 different plants" in err and "never averaged" in err
     # the paper plant's two runs are averaged; the rig's one run is its own group
-    assert any("(mean of 2)" in lab and "paper pendulum" in lab for lab in labels)
-    assert any("(mean of 1)" in lab and "bench rig" in lab for lab in labels)
+    # P1 = "bench rig ...", P2 = "paper pendulum ..." (sorted), named in the title
+    assert any("(mean of 2)" in lab and "[P2]" in lab for lab in labels)
+    assert any("[P1]" in lab and "mean of" not in lab for lab in labels)
     assert not any("(mean of 3)" in lab for lab in labels)
 
 
