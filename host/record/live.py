@@ -206,7 +206,8 @@ class LiveViewers:
             if self.view is not None and batch:
                 self.view.add(batch)
             if self.view is not None and now >= next_draw:
-                next_draw = now + RENDER_EVERY_S
+                # in place on a terminal; into a file or pipe a block a second, not ten
+                next_draw = now + (RENDER_EVERY_S if self.view.ansi else 1.0)
                 self.view.draw(self.feed.dropped)
         self._publish(self.feed.take(0.0))
 
