@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -123,14 +124,30 @@ def run_rig(
     masses: tuple[float, ...] = RIG_MASSES,
     seeds: tuple[int, ...] = RIG_SEEDS,
     workers: int | None = None,
+    progress: bool = True,
 ) -> list[RigTrial]:
     """Every (mass, seed, adaptive) trial; deterministic whatever ``workers``."""
     jobs = [(setup, m, s, ad) for m in masses for ad in (True, False) for s in seeds]
     n = (os.cpu_count() or 1) if workers is None else workers
-    if n <= 1:
-        return [_job(j) for j in jobs]
-    with process_pool(n) as pool:
-        return list(pool.map(_job, jobs))
+    from tqdm import tqdm  # the trials take tens of seconds: show their progress
+
+    bar = tqdm(total=len(jobs), desc="rig trials", unit="trial", file=sys.stderr,
+               disable=not progress)
+    try:
+        if n <= 1:
+            out = []
+            for j in jobs:
+                out.append(_job(j))
+                bar.update(1)
+            return out
+        with process_pool(n) as pool:
+            results = []
+            for trial in pool.map(_job, jobs):  # in order: deterministic whatever n
+                results.append(trial)
+                bar.update(1)
+            return results
+    finally:
+        bar.close()
 
 
 def _stack(series: list[list[float]]) -> np.ndarray:

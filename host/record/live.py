@@ -118,7 +118,7 @@ class TerminalView:
     omega: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=HISTORY))
     torque: collections.deque[float] = field(default_factory=lambda: collections.deque(maxlen=HISTORY))
     swings: collections.deque[tuple[float, float]] = field(
-        default_factory=lambda: collections.deque(maxlen=8))
+        default_factory=lambda: collections.deque(maxlen=6))
     last: Sample = field(default_factory=dict)
     samples: int = 0
     _stride: int = 0
