@@ -34,6 +34,7 @@ MIN_RANGE_RAD = 0.1  # less motion than this: "swing it"
 BOTTOM_TOL_RAD = 0.05  # |theta| at the speed peaks (about 3 degrees)
 MIN_OMEGA = 0.3  # rad/s: slower samples say little about the sign
 SIGN_AGREEMENT = 0.9
+SPAN = 5  # fresh samples over which dθ/dt is taken (50 ms at 100 Hz)
 
 CONFIG_FILE = "firmware/lib/legswing_app/src/legswing/app/config.cpp"
 
@@ -106,11 +107,15 @@ def _motion(run: Run, t: npt.NDArray[np.float64], seconds: float) -> list[Findin
                         "swing the pendulum by hand (about 30 degrees) and let it go while "
                         "the check records")]
     out = [Finding("motion", True, f"θ spans {span:.2f} rad over {seconds:.1f} s")]
-    # dθ/dt between fresh samples, against the mean θ̇ of the two samples.
+    # dθ/dt over SPAN fresh samples (50 ms: well above the angle's noise), against the
+    # mean θ̇ over the same samples.
     idx = np.flatnonzero(fresh)
     th, om, ts = theta[idx], omega[idx], t[idx]
-    dtheta = np.diff(th) / np.diff(ts)
-    om_mid = 0.5 * (om[1:] + om[:-1])
+    if th.size <= SPAN:
+        return [*out, Finding("θ̇ sign", False, f"only {th.size} fresh IMU samples",
+                              "record longer (--duration)")]
+    dtheta = (th[SPAN:] - th[:-SPAN]) / (ts[SPAN:] - ts[:-SPAN])
+    om_mid = np.convolve(om, np.ones(SPAN + 1) / (SPAN + 1), mode="valid")
     moving = np.abs(om_mid) > MIN_OMEGA
     agree = float(np.mean(np.sign(dtheta[moving]) == np.sign(om_mid[moving]))) if moving.any() else 0.0
     out.append(Finding(
