@@ -52,6 +52,7 @@ CASES = [
     (["decode", "random.bin", "--out", "dec1"], 2, "no telemetry frame in"),
     (["decode", "ticks_like.csv", "--out", "dec2"], 2, "expected a raw capture"),
     (["decode", "nope.bin", "--out", "dec3"], 2, "cannot read nope.bin"),
+    (["decode", "random.bin", "--out", "a_file.txt"], 2, "is a file; --out takes a folder"),
     (["params", "set", "variant", "9Mo", "--port", "a_file.txt"], 2, "expected one of 1Mo-1Me-1Ad"),
     (["start", "--port", "a_file.txt"], 2, "is not a serial port (a regular file)"),
     (["log", "--port", "a_file.txt", "--out", "logs"], 2, "is not a serial port"),

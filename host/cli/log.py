@@ -85,7 +85,14 @@ def format_decode_summary(s: DecodeSummary) -> str:
             f"frames with bad fields (skipped): {s.invalid}")
 
 
+def _check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out {out} is a file; --out takes a folder, in which a new "
+                        "run-YYYYmmdd-HHMMSS-N folder is created")
+
+
 def _log_main(args: argparse.Namespace) -> int:
+    _check_out(args.out)
     if args.duration is not None and args.duration <= 0:
         raise UserError("--duration must be positive")
     try:
@@ -102,6 +109,7 @@ def _log_main(args: argparse.Namespace) -> int:
 
 
 def _decode_main(args: argparse.Namespace) -> int:
+    _check_out(args.out)
     if args.raw.is_dir():
         raise UserError(f"{args.raw} is a folder; expected a raw capture file (raw.bin, written "
                         "by `legswing log --raw`)")
