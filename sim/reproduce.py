@@ -136,9 +136,17 @@ def plot_figures(runs: dict[str, dict[str, EventTrace]], out_dir: Path, config: 
 
     for letter, sym, ylabel in (("a", "a", r"$\hat a$"), ("b", "b", r"$\hat b$  (second half: $-\hat b_3$)"), ("c", "c", r"$\hat c$ (affine offset, J)")):
         fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        drawn: set[int] = set()
         for variant in VARIANTS:
             for label, values, style in _estimates(variant, runs[variant]["adaptive"], sym):
                 ax.plot(range(len(values)), values, style, marker=".", color=COLORS[variant], label=label)
+            model = 1 if variant == "1Mo-1Me-1Ad" else 2  # the projection bounds that hold it
+            if model not in drawn:
+                drawn.add(model)
+                for i, side in enumerate(("lo", "hi")):
+                    ax.axhline(float(getattr(config.params, f"{sym}{model}_{side}")),
+                               color=COLORS[variant], lw=2.5, alpha=0.35,
+                               label=f"bounds of model {model}" if i == 0 else None)
         what = {"a": "Fig. 5(a)", "b": "Fig. 5(b)", "c": "Extra: the affine offset"}[letter]
         finish(fig, ax, f"fig5{letter}.png", f"{what} adaptation of {ylabel.split('  ')[0]} per swing", ylabel)
     return paths
