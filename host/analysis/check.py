@@ -67,7 +67,7 @@ def check_run(run: Run, *, armed: bool = False) -> list[Finding]:
         return [Finding("telemetry", False, f"only {t_us.size} ticks recorded",
                         "is the legswing firmware running on that port? record longer "
                         "(--duration)")]
-    step = np.diff(t_us.astype(np.int64)) & 0xFFFFFFFF
+    step = np.bitwise_and(np.diff(t_us.astype(np.int64)), 0xFFFFFFFF)
     t = np.concatenate(([0], np.cumsum(step))) * 1e-6
     seconds = float(t[-1]) + TICK_US * 1e-6
     findings = [_imu(run, seconds), _timing(run), *_motion(run, t, seconds), _odrive(run, armed)]
