@@ -639,6 +639,7 @@ class _Plotter:
         import multiprocessing as mp
 
         self._child: Any = None
+        self._given = False  # a run was sent to the child
         try:
             ctx = mp.get_context("fork")
         except ValueError:
@@ -658,6 +659,7 @@ class _Plotter:
             figures = plot_runs([run])
             return lambda: figures
         self._to_child.send(str(run))
+        self._given = True
 
         def wait() -> list[Path]:
             try:
@@ -677,6 +679,10 @@ class _Plotter:
         if self._child is not None:
             self._to_child.close()  # the child sees EOF and ends
             self._recv.close()
+            # A child given no run (Ctrl-C, a failed trial) never sees that EOF: it
+            # inherited a copy of the sending end at the fork. It holds nothing to save.
+            if not self._given:
+                self._child.terminate()
             self._child.join()
             self._child = None
 
