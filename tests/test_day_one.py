@@ -48,7 +48,8 @@ def _commands(text: str) -> list[list[str]]:
     found = []
     for match in re.finditer(r"`(legswing [^`]+)`|^\s*(legswing [^#\n]+)", text, re.M):
         words = (match.group(1) or match.group(2)).split()[1:]
-        placeholder = words and (words[0].rstrip(":").isupper() or words[0].startswith("<"))
+        placeholder = words and (words[0].rstrip(":").isupper() or words[0].startswith("<")
+                                 or words[0][:1].isdigit())  # a version: `legswing 0.1.0 SIH`
         if words and not words[0].startswith(".") and not placeholder:
             found.append(words)
     return found

@@ -130,7 +130,7 @@ def test_sweep_cli_law_families_on_both_engines(tmp_path: Path, capsys: pytest.C
     assert "2Mo-2Me-2Ad rls-kf" in capsys.readouterr().out
     rows = {}
     for engine in ("n", "s"):
-        with (tmp_path / engine / "sweep.csv").open() as f:
+        with next((tmp_path / engine).glob("sweep-*/sweep.csv")).open() as f:  # --out: a new folder
             rows[engine] = list(csv.DictReader(f))
     assert len(rows["n"]) == 4 * 2 * 6
     assert {r["law"] for r in rows["n"]} == {f"{v} {f}" for v in VARIANTS for f in ("gradient", "rls-kf")}

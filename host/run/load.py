@@ -10,15 +10,16 @@
 ``meta``   the sidecar (``run.json``) flattened into one row (``firmware.version``,
            ``counters.rows`` ...); the nested original is ``sidecar``.
 
-A twin run, loaded (three swings of the paper's plant, 1Mo-1Me-1Ad; the
+A twin run, loaded (three swings of the paper's plant, 1Mo-1Me-1Ad with the
+paper's gradient law; the
 numbers are the same on every machine: the twin's simulated time and its IMU
-noise are deterministic). The start kicks at +29.5 % energy error; b̂1 jumps
+noise are deterministic). The start kicks at +31.4 % energy error; b̂1 jumps
 from its upper projection bound to its lower one at swing 2:
 
 >>> import tempfile, legswing
 >>> from pathlib import Path
 >>> from legswing.host.twin.twin import TwinOptions, run_twin
->>> result = run_twin(TwinOptions(swings=3), Path(tempfile.mkdtemp()))
+>>> result = run_twin(TwinOptions(swings=3, law="gradient"), Path(tempfile.mkdtemp()))
 >>> run = legswing.load_run(result.run)
 >>> run.ticks[["t_s", "theta", "omega", "u_applied"]].dtypes.unique().tolist()
 [dtype('float64')]
@@ -28,10 +29,10 @@ True
 >>> print(rising[["swing", "error_pct", "u_applied", "b1", "at_bound"]].round(3)
 ...       .to_string(index=False))
  swing  error_pct  u_applied    b1    at_bound
-   0.0     29.522     -9.414 0.155 a1_hi b1_hi
-   1.0    -12.079      4.005 0.155       b1_hi
-   2.0     -8.353      4.099 0.126 a1_hi b1_lo
-   3.0     -4.544      2.948 0.126 a1_hi b1_lo
+   0.0     31.427    -10.021 0.155 a1_hi b1_hi
+   1.0    -13.998      4.619 0.155       b1_hi
+   2.0     -8.584      4.076 0.126 a1_hi b1_lo
+   3.0     -5.186      3.136 0.126 a1_hi b1_lo
 >>> float(run.params.loc["z0", "value"])  # J: 0.5 m_hat l_hat^2 (3.14 rad/s)^2
 4.9298
 >>> run.meta.loc[0, "source"].startswith("log ")

@@ -36,6 +36,16 @@ class _ServedDevice(_Device):
     """A device that never waits for its reader: bytes nobody reads are dropped."""
 
     dropped_bytes = 0
+    running = False  # the last telemetry frame said the trial runs
+
+    def _count_swings(self, tx: bytes) -> None:
+        """Only whether the trial runs: the served twin counts no swings."""
+        if not tx:
+            return
+        for msg in self.telemetry.feed(tx):
+            if isinstance(msg, P.Telemetry):
+                self.frames_sent += 1
+                self.running = msg.mode == P.Mode.RUNNING
 
     def _write(self, data: bytes) -> None:
         try:
@@ -58,9 +68,15 @@ def serve(opts: TwinOptions, *, link: Path | None = None, stop: threading.Event 
                 link.symlink_to(port)
             except OSError as exc:
                 raise TwinError(f"cannot create the link {link}: {exc.strerror}") from None
+        # A free swing needs a plant that moves without a trial: the rig firmware with
+        # its simulated ODrive ("odrive"); the SIH board releases its pendulum only at
+        # a Start, which it does by itself.
+        target = "odrive" if free_swing else opts.target
+        dev = _ServedDevice(setup, master, realtime=True, target=target)
         try:
-            dev = _ServedDevice(setup, master, realtime=True)
-            dev.held = not free_swing
+            released = free_swing
+            if free_swing:
+                dev.release()
             if announce is not None:
                 announce(str(link) if link is not None else port)
             t_end = None if seconds is None else time.monotonic() + seconds
@@ -69,10 +85,12 @@ def serve(opts: TwinOptions, *, link: Path | None = None, stop: threading.Event 
                     if t_end is not None and time.monotonic() >= t_end:
                         break
                     dev.step(dev._read_available())
-                    if dev.held and dev.fw.mode == int(P.Mode.RUNNING):
-                        dev.held = False  # a Start arrived: the trial swings the plant
+                    if not released and dev.running:
+                        released = True
+                        dev.release()  # a Start arrived: the trial swings the plant
             return dev.tick_count
         finally:
+            dev.backend.close()
             if link is not None:
                 with contextlib.suppress(OSError):
                     link.unlink()
