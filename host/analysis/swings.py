@@ -119,7 +119,8 @@ def _describe(run: Run) -> tuple[str, str]:
         noise = (f"IMU noise sd {float(imu['theta_noise_sd']):.2g} rad, "
                  f"{float(imu['omega_noise_sd']):.2g} rad/s" if "theta_noise_sd" in imu
                  else f"IMU noise {opts.get('noise')}")
-        return (str(twin.get("plant", "twin")), f"twin seed {opts.get('seed')}, {noise}")
+        law = f"law {opts['law']}, " if opts.get("law") else ""
+        return (str(twin.get("plant", "twin")), f"{law}twin seed {opts.get('seed')}, {noise}")
     except (OSError, ValueError, AttributeError):
         pass
     source = str(run.sidecar.get("source", "?"))
