@@ -96,7 +96,8 @@ enum Kind { kF8, kI1, kU1, kU4, kI8 };
 
 struct Column {
   Kind kind;
-  const void* data;
+  const char* data;
+  py::ssize_t stride;  // bytes from one row's value to the next (a column of a record array)
   // The previous row's float and its text: most output columns (estimates,
   // torques, z) hold one value for hundreds of ticks.
   uint64_t last_bits;
@@ -104,12 +105,28 @@ struct Column {
   char last_text[32];
 };
 
+bool native_order(const py::array& a) {
+  const std::string order = py::str(a.dtype().attr("byteorder"));
+  const uint16_t one = 1;
+  unsigned char low;
+  std::memcpy(&low, &one, 1);
+  return order == "=" || order == "|" || order == (low == 1 ? "<" : ">");
+}
+
+// Row i's value; memcpy because a packed record array's fields are unaligned.
+template <typename T>
+T load(const Column& c, py::ssize_t i) {
+  T v;
+  std::memcpy(&v, c.data + i * c.stride, sizeof v);
+  return v;
+}
+
 Column column_of(const py::array& a, py::ssize_t n) {
   if (a.ndim() != 1 || a.shape(0) != n) throw std::invalid_argument("columns must be 1-D, equal length");
-  if (!(a.flags() & py::array::c_style)) throw std::invalid_argument("columns must be contiguous");
+  if (!native_order(a)) throw std::invalid_argument("columns must be in native byte order");
   const char code = a.dtype().kind();
   const py::ssize_t size = a.itemsize();
-  Column c = {kF8, a.data(), 0, -1, {}};
+  Column c = {kF8, static_cast<const char*>(a.data()), a.strides(0), 0, -1, {}};
   if (code == 'f' && size == 8) return c;
   c.kind = (code == 'i' && size == 1)   ? kI1
            : (code == 'u' && size == 1) ? kU1
@@ -144,7 +161,8 @@ py::bytes format_rows(const std::vector<py::array>& arrays) {
         Column& c = cols[k];
         switch (c.kind) {
           case kF8: {
-            const double x = static_cast<const double*>(c.data)[i];
+            double x;
+            std::memcpy(&x, c.data + i * c.stride, sizeof x);
             uint64_t bits;
             std::memcpy(&bits, &x, sizeof bits);
             if (c.last_len < 0 || bits != c.last_bits) {
@@ -155,10 +173,10 @@ py::bytes format_rows(const std::vector<py::array>& arrays) {
             p += c.last_len;
             break;
           }
-          case kI1: p = put_int(p, static_cast<int>(static_cast<const int8_t*>(c.data)[i])); break;
-          case kU1: p = put_int(p, static_cast<unsigned>(static_cast<const uint8_t*>(c.data)[i])); break;
-          case kU4: p = put_int(p, static_cast<const uint32_t*>(c.data)[i]); break;
-          case kI8: p = put_int(p, static_cast<const int64_t*>(c.data)[i]); break;
+          case kI1: p = put_int(p, static_cast<int>(load<int8_t>(c, i))); break;
+          case kU1: p = put_int(p, static_cast<unsigned>(load<uint8_t>(c, i))); break;
+          case kU4: p = put_int(p, load<uint32_t>(c, i)); break;
+          case kI8: p = put_int(p, load<int64_t>(c, i)); break;
         }
       }
       *p++ = '\n';

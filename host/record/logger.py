@@ -36,6 +36,7 @@ from legswing.host.wire import codec as P
 
 HANDSHAKE_TIMEOUT_S = 3.0
 _IDENTIFY_RETRY_S = 0.5
+DRAIN_S = 0.5  # at most this long recording what the port holds after a stop signal
 
 
 class LoggerError(RuntimeError):
@@ -118,28 +119,49 @@ def handshake(link: Link, seqs: _CommandSeq, timeout: float = HANDSHAKE_TIMEOUT_
     return Handshake(identity, params, bytes(pending))
 
 
+class StopRequest:
+    """SIGINT/SIGTERM seen while recording: the loop ends at its next turn.
+
+    While ``deferred`` (the record loop runs) a signal only sets ``asked``,
+    so no read is cut between the port and the recorder; the loop then
+    records what the port still holds and returns. Outside it (opening,
+    handshake) a signal raises KeyboardInterrupt at once.
+    """
+
+    def __init__(self) -> None:
+        self.deferred = False
+        self.asked = False
+        self.reason = "interrupted"  # SIGUSR1 (the twin: its source is done) says "source finished"
+
+
 @contextlib.contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
+def sigterm_as_interrupt() -> Iterator[StopRequest]:
     """SIGINT and SIGTERM end the run cleanly (files closed, sidecar final).
 
     Both handlers are the logger's own, whatever it inherited: a shell
     starts a background job (``legswing log … &``) with SIGINT ignored,
     and the run must still end cleanly on Ctrl-C's signal.
     """
+    request = StopRequest()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield request
         return
 
-    def _raise(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
+    def _stop(signum: int, frame: Any) -> None:
+        if not request.deferred:
+            raise KeyboardInterrupt
+        request.asked = True
 
     def _finished(signum: int, frame: Any) -> None:
-        raise SourceFinished
+        if not request.deferred:
+            raise SourceFinished
+        request.asked = True
+        request.reason = "source finished"
 
-    old = {sig: signal.signal(sig, _raise) for sig in (signal.SIGINT, signal.SIGTERM)}
+    old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     old[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, _finished)
     try:
-        yield
+        yield request
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
@@ -187,7 +209,7 @@ def log(
         raise
     seqs = _CommandSeq()
     try:
-        with sigterm_as_interrupt():
+        with sigterm_as_interrupt() as signalled:
             hs = handshake(link, seqs, handshake_timeout)
             if status is not None:
                 status.write(describe_identity(hs.identity) + "\n")
@@ -212,7 +234,7 @@ def log(
             try:
                 rec.feed(hs.pending, 0.0)
                 reason = _record(link, relay, rec, seqs, t0, duration, status, status_every,
-                                 stop, host_time)
+                                 stop, host_time, signalled)
             except RecordError as exc:
                 reason = f"write failed: {exc}"
             finally:
@@ -236,7 +258,8 @@ def log(
 
 def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0: float,
             duration: float | None, status: TextIO | None, status_every: float | None,
-            stop: threading.Event | None, host_time: bool = True) -> str:
+            stop: threading.Event | None, host_time: bool = True,
+            signalled: StopRequest | None = None) -> str:
     tty = status is not None and status.isatty()
     every = status_every if status_every is not None else (0.5 if tty else 5.0)
     meter = RateMeter()
@@ -244,8 +267,13 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
     next_status = t0 + every
     gaps_seen = 0
     seq_gaps_seen = 0
+    if signalled is not None:
+        signalled.deferred = True
     try:
         while True:
+            if signalled is not None and signalled.asked:
+                _drain(link, rec, t0, host_time)
+                return signalled.reason
             now = time.monotonic()
             if duration is not None and now - t0 >= duration:
                 return "duration reached"
@@ -294,8 +322,26 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
     except KeyboardInterrupt:
         return "interrupted"
     finally:
+        if signalled is not None:
+            signalled.deferred = False
         if status is not None and tty:
             status.write("\n")
+
+
+def _drain(link: Link, rec: Recorder, t0: float, host_time: bool) -> None:
+    """Record what the port holds when the stop came (bounded: a live device keeps sending).
+
+    This is how a program driving the logger (the twin) knows the run is
+    complete: everything it wrote before the signal is in the files once
+    the logger has exited.
+    """
+    deadline = time.monotonic() + DRAIN_S
+    while time.monotonic() < deadline:
+        data = link.read()
+        if not data:
+            return
+        now = time.monotonic()
+        rec.feed(data, now - t0 if host_time else None)
 
 
 def _gaps_json(link: Link, rec: Recorder) -> list[dict[str, Any]]:

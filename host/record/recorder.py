@@ -30,6 +30,7 @@ from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_jso
 from legswing.host.run.rows import telemetry_rows
 from legswing.host.run.swings import SWINGS_NAME, SwingCsv, SwingTracker, decision_fields
 from legswing.host.run.tickcsv import RawCapture, TickCsv
+from legswing.host.wire import bulk
 from legswing.host.wire import codec as P
 from legswing.sim.reference.params import INTEGER_PARAMS, param_mapping
 
@@ -69,7 +70,7 @@ class Recorder:
     def __init__(self, run: Path, *, source: str, raw_capture: bool = False,
                  host_clock: bool = True) -> None:
         self.run = run
-        self.decoder = P.FrameDecoder()
+        self.decoder = bulk.BulkFrameDecoder()
         now = time.monotonic()
         self._reserve = run / RESERVE_NAME
         try:
@@ -132,7 +133,14 @@ class Recorder:
             return
         if self.raw is not None:
             self.raw.write(data)
+        plain: list[bulk.PlainTelemetry] = []  # consecutive plain frames, written together
         for msg in self.decoder.feed(data):
+            if type(msg) is bulk.PlainTelemetry:
+                plain.append(msg)
+                continue
+            if plain:
+                self._plain_telemetry(plain, host_s)
+                plain = []
             reason = invalid_reason(msg)
             if reason is not None:
                 self.invalid_messages += 1
@@ -149,6 +157,31 @@ class Recorder:
                     ZeroDivisionError) as exc:  # a field the checks missed: never fatal
                 self.invalid_messages += 1
                 self.last_invalid = f"{type(msg).__name__}: {type(exc).__name__}: {exc}"
+        if plain:
+            self._plain_telemetry(plain, host_s)
+
+    def _plain_telemetry(self, frames: list[bulk.PlainTelemetry], host_s: float | None) -> None:
+        """What _telemetry does, for frames without command entries or decisions."""
+        for msg in frames:
+            seq = msg.seq
+            if self._last_seq is not None:
+                missing = (seq - self._last_seq - 1) & 0xFFFFFFFF
+                if missing >= 1 << 31:
+                    self.restarts += 1
+                elif missing:
+                    self.seq_gaps += 1
+                    self.dropped += missing
+            self._last_seq = seq
+        self.telemetry_frames += len(frames)
+        self.csv.write_text(bulk.csv_text(frames, host_s), bulk.TICKS_PER_FRAME * len(frames))
+        last = frames[-1].fields()
+        st = self.status
+        st.frames = self.telemetry_frames
+        st.rows = self.csv.rows
+        st.mode = int(last["mode"])
+        st.errors = int(last["errors"])
+        m = 0 if self._variant == 0 else 1
+        st.a, st.b = float(last["a"][m]), float(last["b"][m])
 
     def _telemetry(self, msg: P.Telemetry, host_s: float | None) -> None:
         self.telemetry_frames += 1

@@ -154,6 +154,12 @@ class TickCsv(_SyncedFile):
             self._append(("\n".join(lines) + "\n").encode(), len(lines))
 
 
+    def write_text(self, text: bytes, rows: int) -> None:
+        """``rows`` whole rows already formatted as this file's lines ("\n" after each)."""
+        if rows:
+            self._append(text, rows)
+
+
 class RawCapture(_SyncedFile):
     """The port's bytes, unmodified, under the same flush/sync policy."""
 

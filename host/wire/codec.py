@@ -221,21 +221,19 @@ class FrameDecoder:
         buf = self._buf
         buf += data
         out: list[Message] = []
-        start = 0
-        while True:
-            end = buf.find(0, start)
-            if end < 0:
-                break
-            chunk = bytes(buf[start:end])
-            start = end + 1
-            first = not self._synced
-            self._synced = True
-            if self._discarding:
-                self._discarding = False
-                continue
-            if chunk:
-                self._one(chunk, first, out)
-        del buf[:start]
+        last = buf.rfind(0)
+        if last >= 0:
+            # every frame the delimiters complete, split in one pass (C speed)
+            chunks = bytes(buf[:last]).split(b"\x00")
+            del buf[:last + 1]
+            for chunk in chunks:
+                first = not self._synced
+                self._synced = True
+                if self._discarding:
+                    self._discarding = False
+                    continue
+                if chunk:
+                    self._one(chunk, first, out)
         if len(buf) > self._max:
             buf.clear()
             self._synced = True

@@ -1,0 +1,80 @@
+"""The bulk telemetry path (host/wire/bulk.py) writes exactly what the row path wrote.
+
+Each stream is recorded twice: by the Recorder as it is (BulkFrameDecoder,
+plain frames formatted in one ``%``) and by a Recorder whose decoder is the
+plain FrameDecoder (every frame a Telemetry dataclass through
+``telemetry_rows`` and ``TickCsv.write_rows``). ticks.csv must be the same
+bytes and every counter the same.
+"""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import pytest
+
+from legswing.host.record.recorder import Recorder
+from legswing.host.run.folder import CSV_NAME, create_run_dir
+from legswing.host.wire import bulk
+from legswing.host.wire import codec as P
+from tests.host_device import NativeDevice, capture, corrupt
+
+
+def _record(tmp: Path, stream: bytes, *, row_path: bool, host_s: float | None) -> tuple[bytes, dict]:
+    run = create_run_dir(tmp / ("rows" if row_path else "bulk"))
+    rec = Recorder(run, source="test", host_clock=host_s is not None)
+    if row_path:
+        rec.decoder = P.FrameDecoder()
+    rng = random.Random(5)
+    i = 0
+    while i < len(stream):  # reads of random sizes, as a port delivers them
+        n = rng.randrange(1, 3000)
+        rec.feed(stream[i:i + n], host_s)
+        i += n
+    rec.close("test")
+    counters = rec.counters()
+    return (run / CSV_NAME).read_bytes(), {**counters, "status": vars(rec.refresh_status())}
+
+
+def _stream(corruption: float) -> bytes:
+    commands = {i: [P.SetParam(id=P.param_id("lambda_a"), value=0.2 + 0.01 * i),
+                    P.GetAllParams()] for i in range(5, 400, 37)}
+    stream, frames = capture(1500, device=NativeDevice(seed=3), commands=commands)
+    if corruption:
+        stream = corrupt(stream, corruption, random.Random(9))
+    return stream
+
+
+@pytest.mark.parametrize("corruption", [0.0, 0.002])
+@pytest.mark.parametrize("host_s", [None, 0.125, 1e-7])
+def test_bulk_path_writes_the_row_paths_bytes(tmp_path: Path, corruption: float,
+                                              host_s: float | None) -> None:
+    stream = _stream(corruption)
+    bulk_csv, bulk_counters = _record(tmp_path, stream, row_path=False, host_s=host_s)
+    rows_csv, rows_counters = _record(tmp_path, stream, row_path=True, host_s=host_s)
+    assert bulk_csv == rows_csv
+    assert bulk_counters == rows_counters
+    assert bulk_counters["telemetry_frames"] > 500
+
+
+def test_most_frames_take_the_fast_path_and_the_rest_do_not() -> None:
+    stream = _stream(0.0)
+    got = bulk.BulkFrameDecoder().feed(stream)
+    plain = [m for m in got if isinstance(m, bulk.PlainTelemetry)]
+    full = [m for m in got if isinstance(m, P.Telemetry)]
+    assert len(plain) > 0.9 * (len(plain) + len(full))
+    assert full and all(m.cmds or m.decisions for m in full)
+    assert not any(isinstance(m, P.Telemetry) for m in got if isinstance(m, bulk.PlainTelemetry))
+
+
+def test_a_frame_with_a_bad_crc_is_counted_as_before() -> None:
+    stream, frames = capture(20, device=NativeDevice(seed=4))
+    good = frames[10]
+    raw = bytearray(P.cobs_decode(good[:-1]))
+    raw[20] ^= 0x01  # a theta bit: CRC now wrong, COBS still valid
+    bad = P.cobs_encode(bytes(raw)) + b"\x00"
+    for dec in (bulk.BulkFrameDecoder(), P.FrameDecoder()):
+        msgs = dec.feed(b"\x00" + b"".join(frames[:10]) + bad + b"".join(frames[11:]))
+        assert dec.stats.crc_errors == 1
+        assert len(msgs) == 19
