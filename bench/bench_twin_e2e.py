@@ -12,6 +12,7 @@ same machine load. Prints ``name: value unit`` lines (medians).
 from __future__ import annotations
 
 import argparse
+import signal
 import statistics
 import subprocess
 import sys
@@ -24,8 +25,13 @@ def twin_wall(python: str, swings: int | None, out: Path) -> float:
     cmd = [python, "-m", "legswing", "twin", "--out", str(out)]
     if swings is not None:
         cmd += ["--swings", str(swings)]
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    # A job started from a non-interactive shell inherits SIGINT ignored; the
+    # old tree stops its logger with SIGINT, so give the runs the default. The
+    # working directory is neutral: a checkout there would shadow the package.
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=out,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     wall = time.perf_counter() - t0
     if done.returncode != 0 or "verify: passed" not in done.stdout:
         raise SystemExit(f"{python}: twin failed: {done.stderr.strip() or done.stdout.strip()}")

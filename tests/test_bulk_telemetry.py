@@ -13,6 +13,9 @@ import random
 from pathlib import Path
 
 import pytest
+from cobs import cobs
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import CSV_NAME, create_run_dir
@@ -78,3 +81,23 @@ def test_a_frame_with_a_bad_crc_is_counted_as_before() -> None:
         msgs = dec.feed(b"\x00" + b"".join(frames[:10]) + bad + b"".join(frames[11:]))
         assert dec.stats.crc_errors == 1
         assert len(msgs) == 19
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.binary(min_size=1, max_size=600).map(lambda b: b.replace(b"\x00", b"\x01")))
+def test_the_cobs_package_decodes_as_the_hand_written_decoder(data: bytes) -> None:
+    """Every zero-free input: the same bytes, or both refuse it."""
+    try:
+        want: bytes | None = P.cobs_decode(data)
+    except P.CobsError:
+        want = None
+    try:
+        got: bytes | None = cobs.decode(data)
+    except cobs.DecodeError:
+        got = None
+    assert got == want
+
+
+@given(st.binary(max_size=600))
+def test_cobs_package_round_trips_the_encoder(data: bytes) -> None:
+    assert cobs.decode(P.cobs_encode(data)) == data

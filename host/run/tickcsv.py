@@ -148,8 +148,9 @@ class TickCsv(_SyncedFile):
 
     def write_rows(self, rows: Iterable[Sequence[Cell]]) -> None:
         lines = []
-        for row in rows:
-            lines.append(",".join([format_cell(v) for v in row]))
+        for row in rows:  # format_cell, inlined: this runs for every cell of a frame
+            lines.append(",".join(["" if v is None else repr(v) if isinstance(v, float) else str(v)
+                                   for v in row]))
         if lines:
             self._append(("\n".join(lines) + "\n").encode(), len(lines))
 

@@ -32,7 +32,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import termios
 import time
 import tty
 from collections.abc import Callable, Iterator
@@ -56,6 +55,7 @@ from legswing.host.twin.backends import (
 )
 from legswing.host.twin.qemu_device import QemuSihError
 from legswing.host.wire import codec as P
+from legswing.host.wire.bulk import BulkFrameDecoder
 from legswing.sim.imu import ImuConfig
 from legswing.sim.linearize import box_bounds, omega_of_z, with_bounds
 from legswing.sim.motor import MotorConfig
@@ -81,7 +81,8 @@ PAPER_NOISE = 0.2  # IMU noise of the paper plant, relative to the rig's BNO055 
 SETTLE_PCT = (2.0, 5.0)  # the paper's 2 % (simulation) and a band wider than IMU noise
 BOOT_TICKS = 300  # the firmware waits for the ODrive's closed loop before a Start
 STOP_TAIL_TICKS = 100
-HOST_QUIET_S = 0.3  # no host frame for this long: the host's handshake is over
+HOST_QUIET_S = 0.3  # serve_host: no host frame for this long ends the lockstep
+HANDSHAKE_TIMEOUT_S = 15.0  # the logger's handshake is over well within this
 REPLY_TIMEOUT_S = 5.0
 MAX_SIM_S_PER_SWING = 10.0
 
@@ -269,7 +270,7 @@ class _Device:
         self.rx = bytearray()  # host bytes not yet handed to the firmware
         # Swings and frames are counted from the telemetry the firmware sends,
         # as a user watching the stream would count them, not from its memory.
-        self.telemetry = P.FrameDecoder()
+        self.telemetry = BulkFrameDecoder()  # plain frames (no decisions) cost little
         self.rising_events = 0
         self.frames_sent = 0
         self.loop_seconds = 0.0  # time spent in free_run's ticks
@@ -376,6 +377,23 @@ class _Device:
             served += 1
         return served
 
+    def serve_handshake(self, over: Callable[[], bool], timeout: float) -> int:
+        """Lockstep: one tick per host frame until ``over()`` and no frame is waiting.
+
+        ``over`` is the logger's own word that its handshake ended (it
+        reports its run folder only then), so no fixed quiet time is waited.
+        """
+        served = 0
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            frame = self._next_frame(0.005)
+            if frame is not None:
+                self.step(frame)
+                served += 1
+            elif over():
+                return served
+        raise TwinError(f"the logger's handshake did not end within {timeout:g} s")
+
     def command(self, port: str, msg: P.Message) -> P.Message:
         """Send ``msg`` through the logger, as `legswing params/start/stop` do; its reply."""
         seq = int.from_bytes(os.urandom(4), "little")
@@ -449,22 +467,13 @@ def _start_logger(port: str, out: Path, realtime: bool, run_file: Path,
                             start_new_session=True)
 
 
-def _pending_input(slave: int) -> int:
-    import fcntl
-    import struct
+def _stop_logger(logger: subprocess.Popen[str], finished: bool = True) -> tuple[str, str]:
+    """Signal the logger, then wait for its exit: it records what the pty still
+    holds before it closes the run, so no wait for it to catch up is needed.
 
-    buf = fcntl.ioctl(slave, termios.FIONREAD, b"\0\0\0\0")
-    return int(struct.unpack("i", buf)[0])
-
-
-def _stop_logger(logger: subprocess.Popen[str], slave: int,
-                 finished: bool = True) -> tuple[str, str]:
-    """End the logger once it has read everything: SIGUSR1 "source finished", else SIGTERM."""
-    deadline = time.monotonic() + 10.0
-    while _pending_input(slave) > 0 and time.monotonic() < deadline:
-        time.sleep(0.02)  # let the logger read everything the firmware sent
-    time.sleep(0.3 if finished else 0.05)  # and write it (after Ctrl-C: be quick)
-    # handled by the logger whatever it inherited: SIGUSR1 "source finished", SIGTERM "interrupted"
+    SIGUSR1 says "source finished", SIGTERM (after a Ctrl-C) "interrupted"; the
+    logger handles both whatever it inherited.
+    """
     logger.send_signal(signal.SIGUSR1 if finished else signal.SIGTERM)
     try:
         out, err = logger.communicate(timeout=15.0)
@@ -542,7 +551,7 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                     raise TwinError(f"legswing log exited: {logger.communicate()[1].strip()}")
                 raise TwinError("the logger sent nothing within 15 s")
             dev.step(first)
-            dev.serve_host(HOST_QUIET_S)
+            dev.serve_handshake(run_file.exists, HANDSHAKE_TIMEOUT_S)
             dev.free_run(BOOT_TICKS)
             _set_params(dev, port, setup.params)
             reply = dev.command(port, P.Start())
@@ -569,7 +578,7 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
             if not interrupted:  # after Ctrl-C the simulated trial just ends: be quick
                 dev.command(port, P.Stop())
                 dev.free_run(STOP_TAIL_TICKS)
-            _, logged = _stop_logger(logger, slave, finished=not interrupted)
+            _, logged = _stop_logger(logger, finished=not interrupted)
             for line in logged.splitlines():
                 if line.startswith("device:"):  # what the logger says the firmware is
                     _progress(progress, "logger: " + line)

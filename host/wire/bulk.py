@@ -33,11 +33,12 @@ from legswing.host.wire.codec import (
     CRC_SIZE,
     HEADER_SIZE,
     PROTOCOL_VERSION,
-    STREAM_OF_TYPE,
     TICKS_PER_FRAME,
     FrameDecoder,
     Message,
     Telemetry,
+    cobs_decode,
+    decode_raw_frame,
 )
 
 _TICK = "IddBI"  # t_us, theta, omega, fresh, hw_faults: the CSV's own order
@@ -47,7 +48,6 @@ _PLAIN = struct.Struct("<BBII" + _TICK * TICKS_PER_FRAME + "BB" + _SNAPSHOT + "H
 PLAIN_SIZE = _PLAIN.size
 _N_CMDS_AT = HEADER_SIZE + struct.calcsize("<" + _TICK * TICKS_PER_FRAME)
 _TELEMETRY_TYPE = Telemetry.TYPE
-_TELEMETRY_STREAM = STREAM_OF_TYPE[Telemetry.TYPE]
 
 _TICK_FIELDS = ("t_us", "theta", "omega", "fresh", "hw_faults")
 _TICK_DTYPE = np.dtype(list(zip(_TICK_FIELDS, ("<u4", "<f8", "<f8", "u1", "<u4"), strict=True)))
@@ -75,13 +75,17 @@ _TAIL = _GAP + "," * (len(NAMES) - _SNAP_FIRST)  # rest of a row without the sna
 _ESTIMATE = re.compile(r"([abc])([123])")
 
 
+def _snapshot_field(name: str) -> tuple[str, int | None]:
+    est = _ESTIMATE.fullmatch(name)
+    return (est.group(1), int(est.group(2)) - 1) if est else (name, None)
+
+
+_SNAPSHOT_FIELDS = [_snapshot_field(name) for name in NAMES[_SNAP_FIRST:]]
+
+
 def _snapshot_columns(frames: np.ndarray) -> list[np.ndarray]:
-    cols = []
-    for name in NAMES[_SNAP_FIRST:]:
-        est = _ESTIMATE.fullmatch(name)
-        col = frames[est.group(1)][:, int(est.group(2)) - 1] if est else frames[name]
-        cols.append(col)  # a strided view: format_rows reads record fields in place
-    return cols
+    # strided views: format_rows reads the record fields in place
+    return [frames[name] if k is None else frames[name][:, k] for name, k in _SNAPSHOT_FIELDS]
 
 
 class PlainTelemetry:
@@ -141,26 +145,24 @@ def csv_text(frames: list[PlainTelemetry], host_s: float | None) -> bytes:
 
 
 class BulkFrameDecoder(FrameDecoder):
-    """:class:`FrameDecoder` with a fast path returning :class:`PlainTelemetry`.
+    """:class:`FrameDecoder` with COBS in C and a fast path returning :class:`PlainTelemetry`.
 
-    Only a frame that decodes (COBS by the ``cobs`` package, in C), has the
+    COBS is undone by the ``cobs`` package (the same bytes as the
+    hand-written decoder for every input it accepts; what it refuses goes
+    to the hand-written one, which words the error). Only a frame with the
     plain telemetry's exact length, this protocol version, zero command
     entries and decisions and a good CRC takes the fast path; anything else
     is decoded, or rejected and counted, exactly as by FrameDecoder.
     """
 
-    def _one(self, chunk: bytes, first: bool, out: list[Message]) -> None:  # type: ignore[override]
+    def _decode(self, chunk: bytes) -> Message:
         try:
             raw = _cobs.decode(chunk)
         except _cobs.DecodeError:
-            raw = b""
+            raw = cobs_decode(chunk)  # CobsError, as the hand-written decoder words it
         if (len(raw) == PLAIN_SIZE and raw[0] == PROTOCOL_VERSION and raw[1] == _TELEMETRY_TYPE
                 and raw[_N_CMDS_AT] == 0 and raw[_N_CMDS_AT + 1] == 0
                 and binascii.crc_hqx(memoryview(raw)[:-CRC_SIZE], 0xFFFF)
                 == int.from_bytes(raw[-CRC_SIZE:], "little")):
-            seq = int.from_bytes(raw[2:6], "little")
-            self.stats.frames += 1
-            self._sequence(_TELEMETRY_STREAM, seq)
-            out.append(PlainTelemetry(raw, seq))  # type: ignore[arg-type]
-            return
-        super()._one(chunk, first, out)
+            return PlainTelemetry(raw, int.from_bytes(raw[2:6], "little"))  # type: ignore[return-value]
+        return decode_raw_frame(raw)

@@ -146,7 +146,11 @@ def decode_frame(encoded: bytes) -> Message:
     Raises a :class:`FrameError` subclass, or :class:`DecodeError` for a frame
     whose payload does not fit its type.
     """
-    raw = cobs_decode(encoded)
+    return decode_raw_frame(cobs_decode(encoded))
+
+
+def decode_raw_frame(raw: bytes) -> Message:
+    """Decode one frame already COBS-decoded (header | payload | crc); as :func:`decode_frame`."""
     if len(raw) < HEADER_SIZE + CRC_SIZE:
         raise ShortFrameError(f"frame of {len(raw)} bytes")
     (want,) = _CRC.unpack_from(raw, len(raw) - CRC_SIZE)
@@ -246,7 +250,7 @@ class FrameDecoder:
     def _one(self, chunk: bytes, first: bool, out: list[Message]) -> None:
         st = self.stats
         try:
-            msg = decode_frame(chunk)
+            msg = self._decode(chunk)
         except FrameError as exc:
             st.resyncs += 1
             if first:
@@ -272,6 +276,9 @@ class FrameDecoder:
         st.frames += 1
         self._sequence(STREAM_OF_TYPE[msg.TYPE], msg.seq)
         out.append(msg)
+
+    def _decode(self, chunk: bytes) -> Message:
+        return decode_frame(chunk)
 
     def _sequence(self, stream: int, seq: int) -> None:
         s = self.stats.streams.get(stream)
