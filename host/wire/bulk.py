@@ -33,6 +33,7 @@ from legswing.host.wire.codec import (
     CRC_SIZE,
     HEADER_SIZE,
     PROTOCOL_VERSION,
+    STREAM_OF_TYPE,
     TICKS_PER_FRAME,
     FrameDecoder,
     Message,
@@ -48,6 +49,7 @@ _PLAIN = struct.Struct("<BBII" + _TICK * TICKS_PER_FRAME + "BB" + _SNAPSHOT + "H
 PLAIN_SIZE = _PLAIN.size
 _N_CMDS_AT = HEADER_SIZE + struct.calcsize("<" + _TICK * TICKS_PER_FRAME)
 _TELEMETRY_TYPE = Telemetry.TYPE
+_TELEMETRY_STREAM = STREAM_OF_TYPE[Telemetry.TYPE]
 
 _TICK_FIELDS = ("t_us", "theta", "omega", "fresh", "hw_faults")
 _TICK_DTYPE = np.dtype(list(zip(_TICK_FIELDS, ("<u4", "<f8", "<f8", "u1", "<u4"), strict=True)))
@@ -155,14 +157,29 @@ class BulkFrameDecoder(FrameDecoder):
     is decoded, or rejected and counted, exactly as by FrameDecoder.
     """
 
+    def _one(self, chunk: bytes, first: bool, out: list[Message]) -> None:
+        try:
+            raw = _cobs.decode(chunk)
+        except _cobs.DecodeError:
+            raw = b""
+        if not _plain(raw):
+            super()._one(chunk, first, out)  # counted, or decoded through _decode below
+            return
+        seq = int.from_bytes(raw[2:6], "little")
+        self.stats.frames += 1
+        self._sequence(_TELEMETRY_STREAM, seq)
+        out.append(PlainTelemetry(raw, seq))  # type: ignore[arg-type]
+
     def _decode(self, chunk: bytes) -> Message:
         try:
             raw = _cobs.decode(chunk)
         except _cobs.DecodeError:
             raw = cobs_decode(chunk)  # CobsError, as the hand-written decoder words it
-        if (len(raw) == PLAIN_SIZE and raw[0] == PROTOCOL_VERSION and raw[1] == _TELEMETRY_TYPE
-                and raw[_N_CMDS_AT] == 0 and raw[_N_CMDS_AT + 1] == 0
-                and binascii.crc_hqx(memoryview(raw)[:-CRC_SIZE], 0xFFFF)
-                == int.from_bytes(raw[-CRC_SIZE:], "little")):
-            return PlainTelemetry(raw, int.from_bytes(raw[2:6], "little"))  # type: ignore[return-value]
         return decode_raw_frame(raw)
+
+
+def _plain(raw: bytes) -> bool:
+    """A good plain telemetry frame: this layout, version and type, no entries, CRC right."""
+    return (len(raw) == PLAIN_SIZE and raw[0] == PROTOCOL_VERSION and raw[1] == _TELEMETRY_TYPE
+            and raw[_N_CMDS_AT] == 0 and raw[_N_CMDS_AT + 1] == 0
+            and binascii.crc_hqx(raw[:-CRC_SIZE], 0xFFFF) == int.from_bytes(raw[-CRC_SIZE:], "little"))
