@@ -51,9 +51,9 @@ def sh(*cmd: str) -> str:
     return subprocess.run(list(cmd), capture_output=True, text=True, check=True).stdout
 
 
-def build(out: Path) -> Path:
+def build(out: Path, defines: tuple[str, ...] = ()) -> Path:
     gxx = tool("g++")
-    flags = target_flags()
+    flags = [*target_flags(), *(f"-D{d}" for d in defines)]
     includes = [f"-I{d}" for d in sorted(LIB.glob("*/src"))] + [f"-I{QEMU_DIR}", f"-I{FAKES}"]
     sources = [*sorted(LIB.glob("*/src/**/*.cpp")), QEMU_DIR / "startup.cpp", APP_MAIN]
     procs = []
@@ -117,13 +117,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--qemu-src", type=Path, default=DEFAULT_QEMU_SRC)
     parser.add_argument("--ticks", type=int, default=20_000)
+    parser.add_argument("--crc16-bitwise", action="store_true",
+                        help="build the bitwise CRC-16 (LEGSWING_CRC16_BITWISE), the baseline")
     args = parser.parse_args()
     include = find_plugin_header(args.qemu_src)
     if include is None:
         raise SystemExit(f"no qemu-plugin.h under {args.qemu_src} (docs/cortex-m7.md)")
     with tempfile.TemporaryDirectory(prefix="legswing-loop-") as tmp:
         work = Path(tmp)
-        elf = build(work)
+        elf = build(work, ("LEGSWING_CRC16_BITWISE",) if args.crc16_bitwise else ())
         plugin = build_plugin(include, work)
         data = payload(args.ticks)
         app = count(elf, plugin, call_window(elf, APP_TICK), data, work)
@@ -131,6 +133,7 @@ def main() -> None:
         core = count(elf, plugin, call_window(elf, CORE_STEP), data, work)
     magic, ticks, mode, errors, telemetry, commands, acted, motor, stack = summary[:9]
     assert magic == APP_MAGIC and ticks == args.ticks == len(app) == len(core)
+    print(f"loop_crc16: {'bitwise' if args.crc16_bitwise else 'table'}")
     print(f"loop_ticks: {ticks} ticks (mode {mode}, errors {errors}, {commands} commands, "
           f"{acted} pulses, {telemetry} telemetry frames, {motor} torque updates)")
     print(f"loop_insn_per_tick_mean: {app.mean():.1f} instructions (App::tick)")
