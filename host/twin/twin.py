@@ -55,7 +55,7 @@ from legswing.host.twin.backends import (
 )
 from legswing.host.twin.qemu_device import QemuSihError
 from legswing.host.wire import codec as P
-from legswing.host.wire.bulk import BulkFrameDecoder
+from legswing.host.wire.bulk import BulkFrameDecoder, PlainTelemetry
 from legswing.sim.imu import ImuConfig
 from legswing.sim.linearize import box_bounds, omega_of_z, with_bounds
 from legswing.sim.motor import MotorConfig
@@ -299,7 +299,9 @@ class _Device:
         if not tx:
             return
         for msg in self.telemetry.feed(tx):
-            if isinstance(msg, P.Telemetry):
+            if type(msg) is PlainTelemetry:  # a good frame without decisions
+                self.frames_sent += 1
+            elif isinstance(msg, P.Telemetry):
                 self.frames_sent += 1
                 if msg.mode == P.Mode.RUNNING:
                     self.rising_events += sum(1 for d in msg.decisions if d.event == 1)
