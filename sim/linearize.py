@@ -26,8 +26,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from scipy.optimize import brentq
-
 from legswing.sim.pendulum import ATOL, RTOL, Pendulum, integrate
 from legswing.sim.reference.core import performance
 from legswing.sim.reference.params import Params, Perf, default_params
@@ -113,6 +111,8 @@ def steady_torque(plant: Pendulum, params: Params, model: int, z0: float | None 
         r_hi = residual(hi)
         if (r_lo < 0.0) != (r_hi < 0.0) or r_hi == 0.0:
             a, b = (lo, hi) if lo < hi else (hi, lo)
+            from scipy.optimize import brentq  # here only: the twin imports this module
+
             return float(brentq(residual, a, b, xtol=1e-14, rtol=1e-13))
         lo, r_lo = hi, r_hi
         step *= 1.5
@@ -253,6 +253,8 @@ def t_s_for_b(plant: Pendulum, params: Params, target_b: float, model: int = 0) 
     def residual(t_s: float) -> float:
         p = dataclasses.replace(params, t_s=t_s)
         return linearize_model(plant, p, model, u_ref=0.0).b - target_b
+
+    from scipy.optimize import brentq  # here only: the twin imports this module
 
     return float(brentq(residual, 1e-3, 0.5, xtol=1e-9))
 
