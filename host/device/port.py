@@ -11,9 +11,11 @@ times of loss and recovery) so the run says where its data are missing.
 from __future__ import annotations
 
 import os
+import select
 import stat
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,6 +72,15 @@ def _check_device_path(url: str) -> None:
                         "/dev/ttyACM0, a pty, or a pyserial URL such as socket://HOST:PORT")
 
 
+def _fileno(port: Any) -> int | None:
+    """The port's descriptor, or None for a transport without one."""
+    try:
+        fd = port.fileno()
+    except (serial.SerialException, OSError, AttributeError, NotImplementedError):
+        return None
+    return fd if isinstance(fd, int) else None
+
+
 def _exclusive(url: str) -> bool | None:
     # Two loggers on one tty would each see half of the bytes; URL handlers
     # (socket://, rfc2217://) do not accept the option.
@@ -106,8 +117,13 @@ class Link:
     def up(self) -> bool:
         return self._port is not None
 
-    def read(self) -> bytes:
-        """Whatever has arrived, waiting at most READ_TIMEOUT_S for the first byte."""
+    def read(self, wake: Sequence[int] = ()) -> bytes:
+        """Whatever has arrived, waiting at most READ_TIMEOUT_S for the first byte.
+
+        ``wake``: other descriptors (the relay's sockets) that end the wait
+        early when readable, so a command is forwarded at once rather than
+        after the read timeout; b"" is returned then.
+        """
         if self._port is None:
             self._try_reopen()
             if self._port is None:
@@ -115,6 +131,13 @@ class Link:
                 return b""
         try:
             waiting = self._port.in_waiting
+            if waiting == 0 and wake:
+                fd = _fileno(self._port)
+                if fd is not None:
+                    ready, _, _ = select.select([fd, *wake], [], [], READ_TIMEOUT_S)
+                    if fd not in ready:
+                        return b""
+                    waiting = self._port.in_waiting
             data: bytes = self._port.read(waiting if waiting > 0 else 1)
             return data
         except (serial.SerialException, OSError) as exc:

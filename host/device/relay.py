@@ -161,6 +161,11 @@ class RelayServer:
                 keep.append((conn, deadline))
         self._on_probation = keep
 
+    def wake_fds(self) -> list[int]:
+        """Descriptors whose readiness means work for poll(): the listening
+        socket and the clients (not those on probation: reviewed every turn)."""
+        return [self._sock.fileno(), *(conn.fileno() for conn, _ in self._clients)]
+
     def poll(self) -> list[bytes]:
         """Accept clients; return the complete frames they sent (with delimiter),
         e-stops first."""

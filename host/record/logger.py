@@ -280,7 +280,7 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             if stop is not None and stop.is_set():
                 return "stopped"
             was_up = link.up
-            data = link.read()
+            data = link.read(relay.wake_fds())
             now = time.monotonic()
             rec.feed(data, now - t0 if host_time else None)
             link.pump()
