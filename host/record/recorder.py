@@ -134,10 +134,15 @@ class Recorder:
         if self.raw is not None:
             self.raw.write(data)
         plain: list[bulk.PlainTelemetry] = []  # consecutive plain frames, written together
+        # A live view or UDP stream listens to every frame: it gets them decoded
+        # in full (the bulk path is for recording alone).
+        bulk_ok = not self.telemetry_listeners
         for msg in self.decoder.feed(data):
             if type(msg) is bulk.PlainTelemetry:
-                plain.append(msg)
-                continue
+                if bulk_ok:
+                    plain.append(msg)
+                    continue
+                msg = P.decode_raw_frame(msg.raw)
             if plain:
                 self._plain_telemetry(plain, host_s)
                 plain = []
@@ -174,6 +179,8 @@ class Recorder:
             self._last_seq = seq
         self.telemetry_frames += len(frames)
         self.csv.write_text(bulk.csv_text(frames, host_s), bulk.TICKS_PER_FRAME * len(frames))
+        # swings.csv's clock starts at the run's first tick, plain frame or not
+        self._swing_tracker.clock(int(frames[0].fields()["ticks"][0]["t_us"]))
         last = frames[-1].fields()
         st = self.status
         st.frames = self.telemetry_frames
