@@ -65,6 +65,7 @@ from legswing.sim.reference.params import (
     VARIANT_NAMES,
     Params,
     Perf,
+    param_values,
     params_from_mapping,
     params_from_values,
     validate,
@@ -156,7 +157,7 @@ class TwinResult:
     verify_text: str
     figures: list[Path]
     sim_seconds: float
-    wall_seconds: float  # the whole run: logger start to the figures written
+    wall_seconds: float  # the whole run: process start (set-up included) to the figures written
     loop_seconds: float = 0.0  # the tick loop alone (IMU, firmware, plant, pty writes)
     interrupted: bool = False  # Ctrl-C ended the trial before its swings
 
@@ -228,6 +229,36 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
     return TwinSetup(description, params, pendulum, initial, imu, firmware_config, one_way)
 
 
+def _box_bounded(p: Params) -> Params:
+    """``with_bounds(p, box_bounds(p), offsets=True)``, kept on disk between runs.
+
+    The box takes ~1200 SciPy integrations (1.2 s here), the same for the same
+    parameters and code: the first twin pays it, later ones read the bounds
+    back (exact: JSON floats are written with repr). The key covers the
+    parameters and the source of the modules that compute the bounds.
+    """
+    import hashlib
+
+    from legswing.sim import linearize, pendulum
+
+    digest = hashlib.sha256(repr(param_values(p)).encode())
+    for module in (linearize, pendulum):
+        digest.update(Path(module.__file__ or "").read_bytes())
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    path = Path(base) / "legswing" / "box-bounds" / f"{digest.hexdigest()[:32]}.json"
+    with contextlib.suppress(OSError, ValueError, TypeError):
+        return dataclasses.replace(p, **json.loads(path.read_text()))
+    q = with_bounds(p, box_bounds(p), offsets=True)
+    changed = {f.name: getattr(q, f.name) for f in dataclasses.fields(q)
+               if getattr(q, f.name) != getattr(p, f.name)}
+    with contextlib.suppress(OSError):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(changed))
+        tmp.replace(path)
+    return q
+
+
 def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     """The law's parameter values; on the paper plant, bounds from the box (not for gradient).
 
@@ -240,7 +271,7 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     if law == "gradient":
         return p
     if plant == "paper":
-        p = with_bounds(p, box_bounds(p), offsets=True)
+        p = _box_bounded(p)
     else:  # the rig's b lies above the paper's bound 0.3
         p = dataclasses.replace(p, b1_hi=max(p.b1_hi, RIG_B_HI))
     omega0 = omega_of_z(p, 1, p.z0)
@@ -512,15 +543,29 @@ def _progress(stream: TextIO | None, text: str) -> None:
         stream.flush()
 
 
+def _process_age() -> float:
+    """Seconds since this process started (interpreter start-up included), 0 where unknown.
+
+    Linux only (/proc); elsewhere the clock starts at run_twin.
+    """
+    try:
+        stat = Path("/proc/self/stat").read_text()
+        start_ticks = int(stat.rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
 def run_twin(opts: TwinOptions, out: Path, progress: TextIO | None = None,
              udp: str | None = None) -> TwinResult:
     """Run the twin, record it with `legswing log`, verify and plot the run."""
+    wall0 = time.monotonic() - _process_age()  # the clock the user waits by: from start-up
     setup = build_setup(opts)
     if opts.speed not in SPEEDS:
         raise TwinError(f"unknown speed {opts.speed!r}; choose from {', '.join(SPEEDS)}")
     realtime = opts.speed == "realtime"
     out.mkdir(parents=True, exist_ok=True)
-    wall0 = time.monotonic()
     plotter = _Plotter()  # forked before the pty opens: it holds none of its ends
     try:
         return _run_trial(opts, out, progress, setup, realtime, wall0, plotter, udp)
@@ -598,7 +643,8 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
             dev.backend.close()
     _write_twin_json(run, opts, setup, None)  # the figures' titles name plant, seed and noise
     result = _summarise(run, dev, plotter, full=not interrupted)
-    # The real-time factor over the whole run: recording, verify and plots too.
+    # The real-time factor over what the user waits for: start-up, set-up,
+    # recording, verify and plots.
     result = dataclasses.replace(result, wall_seconds=time.monotonic() - wall0,
                                  loop_seconds=dev.loop_seconds, interrupted=interrupted)
     _write_twin_json(run, opts, setup, result)
