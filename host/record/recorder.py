@@ -25,6 +25,7 @@ from typing import Any
 
 from legswing.host.record.checks import invalid_reason
 from legswing.host.record.status import Snapshot
+from legswing.host.run import bulk_rows
 from legswing.host.run.columns import NAMES
 from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_json_atomic
 from legswing.host.run.rows import telemetry_rows
@@ -178,7 +179,7 @@ class Recorder:
                     self.dropped += missing
             self._last_seq = seq
         self.telemetry_frames += len(frames)
-        self.csv.write_text(bulk.csv_text(frames, host_s), bulk.TICKS_PER_FRAME * len(frames))
+        self.csv.write_text(bulk_rows.csv_text(frames, host_s), bulk.TICKS_PER_FRAME * len(frames))
         # swings.csv's clock starts at the run's first tick, plain frame or not
         self._swing_tracker.clock(int(frames[0].fields()["ticks"][0]["t_us"]))
         last = frames[-1].fields()
