@@ -19,7 +19,7 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -219,22 +219,31 @@ def build_harness(
         tuple(final / "core" / (s.stem + ".o") for s in core),
         tuple(final / "harness" / (s.stem + ".o") for s in harness),
     )
-    if result.elf.is_file():
+    cached_build(root, final, result.elf, lambda out: _build_into(out, flags, prefix))
+    return result
+
+
+def cached_build(root: Path, final: Path, elf: Path, build: Callable[[Path], object]) -> None:
+    """Make ``final`` (holding ``elf``) once under the cache ``root``, then reuse it.
+
+    ``build(folder)`` fills a private temporary folder that is renamed into
+    place, so a reader never sees half a build; one builder at a time per
+    cache, the others wait and reuse its result.
+    """
+    if elf.is_file():
         os.utime(final)  # most recently used: kept by _prune
-        return result
-    # One builder at a time per cache; the others wait and reuse its result.
+        return
     with (root / ".lock").open("w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if result.elf.is_file():
-            return result
+        if elf.is_file():
+            return
         tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
         try:
-            _build_into(tmp, flags, prefix)
+            build(tmp)
             os.replace(tmp, final)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         _prune(root, keep=final)
-    return result
 
 
 def _prune(root: Path, keep: Path, limit: int = 12) -> None:

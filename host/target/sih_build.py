@@ -12,11 +12,7 @@ harness, under ``<cache>/sih-<key>``.
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,18 +121,5 @@ def build_sih(*, prefix: str = m7.TOOL_PREFIX, cache: Path | None = None) -> Sih
     root.mkdir(parents=True, exist_ok=True)
     final = root / ("sih-" + _key(flags, gxx))
     result = SihBuild(final, final / "sih.elf", tuple(flags))
-    if result.elf.is_file():
-        os.utime(final)
-        return result
-    with (root / ".lock").open("w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if result.elf.is_file():
-            return result
-        tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
-        try:
-            _build_into(tmp, flags, prefix)
-            os.replace(tmp, final)
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
-        m7._prune(root, keep=final)
+    m7.cached_build(root, final, result.elf, lambda out: _build_into(out, flags, prefix))
     return result
