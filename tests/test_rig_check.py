@@ -8,17 +8,21 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from legswing.host.analysis import check
 from legswing.host.cli.main import main
 from legswing.host.twin.serve import serve
 from legswing.host.twin.twin import TwinOptions, build_setup
 
 
-def _check(tmp_path: Path, capsys, firmware_config: dict[str, float], *extra: str) -> tuple[int, str]:
+def _check(tmp_path: Path, capsys, firmware_config: dict[str, float], *extra: str,
+           odrive_error: int = 0) -> tuple[int, str]:
     setup = build_setup(TwinOptions(plant="rig"))
     # the rig's own rig_config(), changed where a test asks: a free swing from 0.5 rad
-    setup = dataclasses.replace(setup, initial=(0.5, 0.0), firmware_config=firmware_config)
+    setup = dataclasses.replace(setup, initial=(0.5, 0.0), firmware_config=firmware_config,
+                                odrive_error=odrive_error)
     link = tmp_path / "ttyTWIN"
     stop = threading.Event()
     ready = threading.Event()
@@ -58,10 +62,42 @@ def test_a_wrong_theta_offset_fails_with_the_value_to_add(tmp_path: Path, capsys
     assert "PASS  θ̇ sign" in out
 
 
-def test_an_armed_check_fails_on_a_motor_fault(tmp_path: Path, capsys) -> None:
-    # the rig twin's ODrive is in closed loop: armed, it must pass the ODrive check
+def test_an_armed_check_passes_in_closed_loop(tmp_path: Path, capsys) -> None:
+    # the rig twin's simulated ODrive enters closed loop, as the rig's must before a trial
     code, out = _check(tmp_path, capsys, {}, "--armed")
-    assert "PASS  ODrive: answers in closed loop" in out
+    assert "PASS  ODrive: answers, closed loop" in out
+
+
+def test_an_odrive_axis_error_fails_with_its_fix(tmp_path: Path, capsys) -> None:
+    # the simulated ODrive answers its error query with a non-zero axis error
+    code, out = _check(tmp_path, capsys, {}, odrive_error=0x40)
+    assert code == 1
+    assert "FAIL  ODrive: answers with an axis error" in out and "odrv0.axis0.error" in out
+
+
+class _Telemetry:
+    """A recorded run reduced to its motor_state column (what the ODrive check reads)."""
+
+    def __init__(self, states: list[float]) -> None:
+        self.states = np.array(states, dtype=float)
+
+    def array(self, name: str) -> np.ndarray:
+        assert name == "motor_state"
+        return self.states
+
+
+@pytest.mark.parametrize(("states", "armed", "ok", "words"), [
+    ([np.nan, 0, np.nan, 0], False, False, "does not answer"),  # silent: wiring
+    ([1, np.nan, 1], False, True, "answers, idle"),
+    ([1, 1], True, False, "armed: expected closed loop"),
+    ([4, 4], False, False, "neither idle nor in closed loop"),
+    ([5], False, True, "SIH image"),
+    ([np.nan], False, False, "no motor state"),
+])
+def test_each_odrive_state_has_its_verdict(states, armed, ok, words) -> None:
+    finding = check._odrive(_Telemetry(states), armed)  # type: ignore[arg-type]
+    assert finding.ok == ok and words in finding.measured
+    assert ok or finding.fix
 
 
 @pytest.mark.parametrize("duration", ["0", "-1"])

@@ -74,6 +74,7 @@ class Motor : public legswing::app::Motor {
   bool ready() const override { return is_ready && !fault; }
   double last_sent_nm() const override { return torque; }
   uint32_t commands_sent() const override { return sent; }
+  uint8_t state() const override { return fault ? 3 : 2; }
 };
 
 }  // namespace fakes

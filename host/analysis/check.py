@@ -11,8 +11,9 @@ go, then checks, each finding with its fix:
 - θ̇ has the sign of dθ/dt (the axis and sign of the gyro match the angle's);
 - θ = 0 is the bottom: a free pendulum is fastest at its lowest point, so at
   every speed peak |θ| must be small, and the crossings go both ways;
-- the ODrive: the firmware's motor fault flag says whether it answers in
-  closed loop; with the motor disarmed a fault is expected, armed it is not.
+- the ODrive answers and is in the expected state (``motor_state`` in the
+  telemetry: idle or closed loop disarmed, closed loop armed; silent, an axis
+  error or a calibration in progress fail).
 
 The verdict is pass only if every check passes.
 """
@@ -26,7 +27,6 @@ import numpy.typing as npt
 
 from legswing.host.run.read import Run
 from legswing.host.wire import codec as P
-from legswing.sim.reference.errors import ErrorBit
 
 IMU_RATE_HZ = (90.0, 110.0)  # BNO055 fusion output: 100 Hz
 TICK_US = 1000
@@ -150,24 +150,39 @@ def _bottom(theta: npt.NDArray[np.float64], omega: npt.NDArray[np.float64]) -> F
                    "value now), and reflash")
 
 
+_WIRING = ("check the UART (Teensy TX1 -> ODrive GPIO2, RX1 <- GPIO1, 115200 baud, common "
+           "ground) and that the ODrive is powered and on axis 0")
+
+
 def _odrive(run: Run, armed: bool) -> Finding:
-    flags = _col(run, "app_flags")
-    errors = _col(run, "errors")
-    seen = flags[~np.isnan(flags)].astype(np.int64)
-    fault = bool(seen.size and (seen[-1] & int(P.AppFlag.MOTOR_FAULT)))
-    latched = errors[~np.isnan(errors)].astype(np.int64)
-    motor_bit = bool(np.any(latched & int(ErrorBit.MOTOR)))
+    """The ODrive's state as the firmware's driver last heard it (Telemetry.motor_state)."""
+    states = _col(run, "motor_state")
+    seen = states[~np.isnan(states)].astype(np.int64)
+    if not seen.size:
+        return Finding("ODrive", False, "no motor state in the telemetry",
+                       "update the firmware: its protocol is older than this legswing")
+    state = int(seen[-1])
+    known = {int(m) for m in P.MotorState}
+    name = P.MotorState(state).name.lower().replace("_", " ") if state in known else f"code {state}"
+    if state == P.MotorState.SIMULATED:
+        return Finding("ODrive", True, "SIH image: the motor is simulated, no ODrive is driven")
+    if state == P.MotorState.SILENT:
+        return Finding("ODrive", False, "does not answer the firmware's queries", _WIRING)
+    if state == P.MotorState.AXIS_ERROR:
+        return Finding("ODrive", False, "answers with an axis error",
+                       "read `odrv0.axis0.error` in odrivetool, fix its cause, "
+                       "`odrv0.clear_errors()`, then run the check again")
     if armed:
-        return Finding("ODrive", not fault and not motor_bit,
-                       "answers in closed loop" if not fault else "motor fault: the ODrive does "
-                       "not answer or is not in closed loop",
-                       "check the UART (Teensy TX1 -> ODrive GPIO2, RX1 <- GPIO1, 115200 baud, "
-                       "common ground), `odrv0.axis0.error`, then enter closed loop and "
-                       "`legswing clear --port PORT`")
-    return Finding("ODrive", True,
-                   "motor fault flag set: the ODrive is idle or silent, as expected disarmed"
-                   if fault else "answers in closed loop (disarmed check: the motor was never "
-                   "commanded; unhook the cable before arming)")
+        ok = state == P.MotorState.CLOSED_LOOP
+        return Finding("ODrive", ok, f"answers, {name}" + ("" if ok else " (armed: expected "
+                       "closed loop)"), "" if ok else "enter closed loop: "
+                       "`odrv0.axis0.requested_state = AXIS_STATE_CLOSED_LOOP_CONTROL`")
+    if state == P.MotorState.OTHER:
+        return Finding("ODrive", False, "answers, but is neither idle nor in closed loop "
+                       "(calibrating?)", "wait for the ODrive to finish, then run the check again")
+    return Finding("ODrive", True, f"answers, {name}"
+                   + ("" if state == P.MotorState.IDLE else " (the motor was never commanded; "
+                      "unhook the cable or idle the axis before swinging by hand)"))
 
 
 def verdict(findings: list[Finding]) -> bool:

@@ -47,6 +47,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("mode", "i"),  # 0 idle, 1 running, 2 fault
     ("errors", "i"),  # latched core error bits
     ("app_flags", "i"),  # firmware status bits
+    ("motor_state", "i"),  # MotorState: 0 silent, 1 idle, 2 closed loop, 3 axis error, 4 other, 5 simulated
     ("motor_torque", "f"),  # last ODrive torque command (N*m at the motor shaft)
     ("motor_cmds", "i"),  # ODrive torque commands since boot
     ("loop_max_us", "i"),  # longest tick since the previous frame (us)

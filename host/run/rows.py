@@ -51,6 +51,7 @@ def telemetry_rows(msg: P.Telemetry, host_s: float | None) -> list[list[Cell]]:
         last[_I["mode"]] = msg.mode
         last[_I["errors"]] = msg.errors
         last[_I["app_flags"]] = msg.app_flags
+        last[_I["motor_state"]] = msg.motor_state
         last[_I["motor_torque"]] = msg.motor_torque
         last[_I["motor_cmds"]] = msg.motor_cmds
         last[_I["loop_max_us"]] = msg.loop_max_us

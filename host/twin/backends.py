@@ -111,6 +111,7 @@ class OdriveSim:
         cfg = self.fw.config()
         self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
         self.one_way = setup.one_way
+        self.odrive_error = setup.odrive_error
         # The plant in C++ (legswing_plant: TickPlant's RK4 with the libm-free
         # sine), one call per tick; verify does not depend on the plant's bits.
         pend = setup.pendulum
@@ -130,7 +131,7 @@ class OdriveSim:
         sample = self.imu.read(k, self.plant.theta, self.plant.omega)
         imu = (sample.theta, sample.omega) if sample.fresh else None
         t_us = (1000 * (k + 1)) & 0xFFFFFFFF
-        tx, motor_torque, _sent = self.fw.tick(t_us, imu=imu, rx=rx)
+        tx, motor_torque, _sent = self.fw.tick(t_us, imu=imu, rx=rx, motor_error=self.odrive_error)
         joint = self.gear * motor_torque
         if self.one_way and joint < 0.0:
             joint = 0.0  # a cable cannot push

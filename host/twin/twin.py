@@ -139,6 +139,7 @@ class TwinSetup:
     imu: ImuConfig
     firmware_config: dict[str, float]
     one_way: bool  # the cable can only pull
+    odrive_error: int = 0  # axis error bits the simulated ODrive reports (odrive target; for tests)
 
 
 @dataclass

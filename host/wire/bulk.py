@@ -39,7 +39,7 @@ from legswing.host.wire.codec import (
 )
 
 _TICK = "IddBI"  # t_us, theta, omega, fresh, hw_faults: the CSV's own order
-_SNAPSHOT = "dd3d3d3dddBIBdIIIIIIIIII"
+_SNAPSHOT = "dd3d3d3dddBIBBdIIIIIIIIII"
 # header | 5 ticks | n_cmds = 0 | n_decisions = 0 | snapshot | crc
 _PLAIN = struct.Struct("<BBII" + _TICK * TICKS_PER_FRAME + "BB" + _SNAPSHOT + "H")
 PLAIN_SIZE = _PLAIN.size
@@ -57,7 +57,8 @@ PLAIN_DTYPE = np.dtype(
      ("ticks", _TICK_DTYPE, (TICKS_PER_FRAME,)), ("n_cmds", "u1"), ("n_decisions", "u1"),
      ("theta_f", "<f8"), ("omega_f", "<f8"), ("a", "<f8", (3,)), ("b", "<f8", (3,)),
      ("c", "<f8", (3,)), ("u_cmd", "<f8"), ("u_applied", "<f8"), ("mode", "u1"),
-     ("errors", "<u4"), ("app_flags", "u1"), ("motor_torque", "<f8")]
+     ("errors", "<u4"), ("app_flags", "u1"), ("motor_state", "u1"),
+     ("motor_torque", "<f8")]
     + [(name, "<u4") for name in _U4] + [("crc", "<u2")])
 assert PLAIN_DTYPE.itemsize == PLAIN_SIZE
 

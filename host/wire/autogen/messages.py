@@ -14,7 +14,7 @@ from typing import ClassVar
 
 from legswing.sim.reference.autogen.codes import ParamStatus, CommandStatus, Mode, ErrorBit, Variant  # the core's codes: one source
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 TICKS_PER_FRAME = 5
 TICK_US = 1000
 MAX_FRAME = 1024  # unencoded bytes, header..crc
@@ -139,6 +139,17 @@ class NackReason(IntEnum):
     BAD_VERSION = 3
 
 
+class MotorState(IntEnum):
+    """what the motor driver knows of the ODrive (Telemetry.motor_state)."""
+
+    SILENT = 0
+    IDLE = 1
+    CLOSED_LOOP = 2
+    AXIS_ERROR = 3
+    OTHER = 4
+    SIMULATED = 5
+
+
 class AppFlag(IntFlag):
     """firmware-level status bits (Telemetry.app_flags)."""
 
@@ -149,7 +160,7 @@ class AppFlag(IntFlag):
 _S_TickRecord_0 = struct.Struct('<IddBI')
 _S_AppliedCommand_0 = struct.Struct('<BBHdB')
 _S_Decision_0 = struct.Struct('<BbddBBddd3d3d3d')
-_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBdIIIIIIIIII')
+_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBBdIIIIIIIIII')
 _S_Identity_0 = struct.Struct('<I')
 _S_Identity_3 = struct.Struct('<BHBI')
 _S_ParamValue_0 = struct.Struct('<IHdB')
@@ -276,6 +287,7 @@ class Telemetry:
     mode: int = 0  # core mode (Mode)
     errors: int = 0  # latched core error bits (ErrorBit)
     app_flags: int = 0  # firmware status bits (AppFlag)
+    motor_state: int = 0  # the ODrive as the driver last heard it: silent (no reply yet or replies missed), idle, closed loop, an axis error, another state; simulated on an SIH image (MotorState)
     motor_torque: float = 0.0  # torque in the last command sent to the ODrive (N*m (motor shaft))
     motor_cmds: int = 0  # torque commands sent to the ODrive since boot
     loop_max_us: int = 0  # longest tick since the previous frame (us)
@@ -311,7 +323,7 @@ class Telemetry:
             raise ValueError('Telemetry.b: need 3 values')
         if len(self.c) != 3:
             raise ValueError('Telemetry.c: need 3 values')
-        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_torque, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped, self.rx_dropped)
+        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_state, self.motor_torque, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped, self.rx_dropped)
 
     @classmethod
     def _decode(cls, buf: bytes, pos: int) -> tuple[Telemetry, int]:
@@ -336,7 +348,7 @@ class Telemetry:
             decisions_item, pos = Decision._decode(buf, pos)
             decisions.append(decisions_item)
         v3 = _S_Telemetry_3.unpack_from(buf, pos)
-        pos += 158
+        pos += 159
         theta_f = v3[0]
         omega_f = v3[1]
         a = list(v3[2:5])
@@ -347,18 +359,19 @@ class Telemetry:
         mode = v3[13]
         errors = v3[14]
         app_flags = v3[15]
-        motor_torque = v3[16]
-        motor_cmds = v3[17]
-        loop_max_us = v3[18]
-        loop_max_total_us = v3[19]
-        overruns = v3[20]
-        imu_samples = v3[21]
-        imu_errors = v3[22]
-        rx_frames = v3[23]
-        rx_errors = v3[24]
-        tx_dropped = v3[25]
-        rx_dropped = v3[26]
-        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_torque, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped, rx_dropped), pos
+        motor_state = v3[16]
+        motor_torque = v3[17]
+        motor_cmds = v3[18]
+        loop_max_us = v3[19]
+        loop_max_total_us = v3[20]
+        overruns = v3[21]
+        imu_samples = v3[22]
+        imu_errors = v3[23]
+        rx_frames = v3[24]
+        rx_errors = v3[25]
+        tx_dropped = v3[26]
+        rx_dropped = v3[27]
+        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_state, motor_torque, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped, rx_dropped), pos
 
 
 @dataclass(slots=True)
@@ -808,6 +821,7 @@ __all__ = [
     'Variant',
     'Op',
     'NackReason',
+    'MotorState',
     'AppFlag',
     'TickRecord',
     'AppliedCommand',

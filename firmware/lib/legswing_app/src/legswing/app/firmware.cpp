@@ -3,6 +3,12 @@
 #include "legswing/app/imu_map.hpp"
 
 namespace legswing {
+
+// Motor::state() (hal.hpp) returns these codes without including the protocol.
+static_assert(proto::kMotorStateSilent == 0 && proto::kMotorStateIdle == 1 &&
+                  proto::kMotorStateClosedLoop == 2 && proto::kMotorStateAxisError == 3 &&
+                  proto::kMotorStateOther == 4 && proto::kMotorStateSimulated == 5,
+              "hal.hpp Motor::state() codes != schema MotorState");
 namespace app {
 
 namespace {
@@ -264,6 +270,7 @@ void App::send_telemetry(uint32_t now_us) {
   t.app_flags = static_cast<uint8_t>((config_ok_ ? 0 : proto::kAppFlagConfigInvalid) |
                                      (motor_.faulted() ? proto::kAppFlagMotorFault : 0) |
                                      (imu_fault_in_frame_ ? proto::kAppFlagImuFault : 0));
+  t.motor_state = motor_.state();
   t.motor_torque = motor_.last_sent_nm();
   t.motor_cmds = motor_.commands_sent();
   t.loop_max_us = counters_.loop_max_us;

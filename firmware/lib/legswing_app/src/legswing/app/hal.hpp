@@ -75,6 +75,9 @@ class Motor {
   virtual bool ready() const = 0;
   virtual double last_sent_nm() const = 0;  ///< torque in the last command sent (N*m)
   virtual uint32_t commands_sent() const = 0;
+  /// What the driver knows of the drive: a proto::MotorState code (0 silent,
+  /// 1 idle, 2 closed loop, 3 axis error, 4 other state, 5 simulated).
+  virtual uint8_t state() const = 0;
 
  protected:
   ~Motor() = default;

@@ -122,6 +122,15 @@ bool OdriveAscii::faulted() const {
          missed_ >= cfg_.max_missed;
 }
 
+// proto::MotorState codes (hal.hpp); the app does not include the protocol.
+uint8_t OdriveAscii::state() const {
+  if (!have_state_ || missed_ >= cfg_.max_missed) return 0;  // silent
+  if (have_error_ && axis_error_ != 0) return 3;               // axis error
+  if (axis_state_ == kClosedLoop) return 2;
+  if (axis_state_ == kIdle) return 1;
+  return 4;  // calibrating, startup, ...
+}
+
 bool OdriveAscii::ready() const {
   return have_error_ && have_state_ && !faulted();
 }

@@ -53,6 +53,7 @@ class OdriveAscii : public Motor {
   bool ready() const override;
   double last_sent_nm() const override { return static_cast<double>(last_q_) * 1e-4; }
   uint32_t commands_sent() const override { return sent_count_; }
+  uint8_t state() const override;
 
   uint32_t axis_error() const { return axis_error_; }
   uint32_t axis_state() const { return axis_state_; }
@@ -62,6 +63,7 @@ class OdriveAscii : public Motor {
   static constexpr uint8_t kLineCap = 40;
   static constexpr int kRxBytesPerTick = 64;
   static constexpr uint32_t kClosedLoop = 8;  // AXIS_STATE_CLOSED_LOOP_CONTROL
+  static constexpr uint32_t kIdle = 1;        // AXIS_STATE_IDLE
 
   void receive(uint32_t now_us);
   void handle_line();

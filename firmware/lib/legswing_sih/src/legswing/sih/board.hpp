@@ -83,6 +83,7 @@ class SihMotor final : public app::Motor {
   bool ready() const override { return true; }
   double last_sent_nm() const override { return sent_nm_; }
   uint32_t commands_sent() const override { return commands_; }
+  uint8_t state() const override { return 5; }  // proto::kMotorStateSimulated: no ODrive
   double torque() const { return torque_; }  ///< motor-shaft torque being applied (N*m)
 
  private:

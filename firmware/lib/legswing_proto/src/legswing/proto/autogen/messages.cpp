@@ -96,6 +96,7 @@ bool encode(Writer* w, const Telemetry& v) {
   put_u8(w, v.mode);
   put_u32(w, v.errors);
   put_u8(w, v.app_flags);
+  put_u8(w, v.motor_state);
   put_f64(w, v.motor_torque);
   put_u32(w, v.motor_cmds);
   put_u32(w, v.loop_max_us);
@@ -134,6 +135,7 @@ bool decode(Reader* r, Telemetry* v) {
   get_u8(r, &v->mode);
   get_u32(r, &v->errors);
   get_u8(r, &v->app_flags);
+  get_u8(r, &v->motor_state);
   get_f64(r, &v->motor_torque);
   get_u32(r, &v->motor_cmds);
   get_u32(r, &v->loop_max_us);

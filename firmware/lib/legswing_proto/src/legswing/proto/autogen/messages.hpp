@@ -15,7 +15,7 @@
 namespace legswing {
 namespace proto {
 
-constexpr uint8_t kProtocolVersion = 2;
+constexpr uint8_t kProtocolVersion = 3;
 constexpr uint8_t kTicksPerFrame = 5;
 constexpr uint32_t kTickUs = 1000;
 constexpr size_t kMaxFrame = 1024;  ///< unencoded, header..crc (bytes)
@@ -114,6 +114,16 @@ enum NackReason : uint8_t {
   kNackReasonBadVersion = 3,
 };
 
+// what the motor driver knows of the ODrive (Telemetry.motor_state)
+enum MotorState : uint8_t {
+  kMotorStateSilent = 0,
+  kMotorStateIdle = 1,
+  kMotorStateClosedLoop = 2,
+  kMotorStateAxisError = 3,
+  kMotorStateOther = 4,
+  kMotorStateSimulated = 5,
+};
+
 // firmware-level status bits (Telemetry.app_flags)
 enum AppFlag : uint8_t {
   kAppFlagConfigInvalid = 1,
@@ -159,7 +169,7 @@ struct Decision {
 struct Telemetry {
   static constexpr uint8_t kType = kMsgTelemetry;
   static constexpr uint8_t kStream = kStreamTelemetry;
-  static constexpr size_t kMaxPayload = 930;
+  static constexpr size_t kMaxPayload = 931;
   TickRecord ticks[5];  ///< the frame's ticks, oldest first
   uint8_t cmds_count;  ///< used elements of cmds
   AppliedCommand cmds[5];  ///< core commands applied within the frame (at most one per tick: an e-stop, else one queued command)
@@ -175,6 +185,7 @@ struct Telemetry {
   uint8_t mode;  ///< core mode (Mode)
   uint32_t errors;  ///< latched core error bits (ErrorBit)
   uint8_t app_flags;  ///< firmware status bits (AppFlag)
+  uint8_t motor_state;  ///< the ODrive as the driver last heard it: silent (no reply yet or replies missed), idle, closed loop, an axis error, another state; simulated on an SIH image (MotorState)
   double motor_torque;  ///< torque in the last command sent to the ODrive (N*m (motor shaft))
   uint32_t motor_cmds;  ///< torque commands sent to the ODrive since boot
   uint32_t loop_max_us;  ///< longest tick since the previous frame (us)
