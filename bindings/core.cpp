@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "legswing/core.hpp"
+#include "params_bind.hpp"
 
 namespace py = pybind11;
 using namespace legswing;
@@ -22,25 +23,11 @@ Params params_raw(const std::vector<double>& values) {
   if (values.size() != kParamCount) {
     throw std::invalid_argument("expected " + std::to_string(kParamCount) + " parameter values");
   }
-  Params p = default_params();
-  uint16_t index = 0;
-#define LEGSWING_BIND_SET_D(name) p.name = values[index];
-#define LEGSWING_BIND_SET_U8(name) p.name = static_cast<uint8_t>(values[index]);
-#define LEGSWING_BIND_SET(name, kind, dflt, lo, hi, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
-  LEGSWING_PARAMS(LEGSWING_BIND_SET)
-#undef LEGSWING_BIND_SET
-#undef LEGSWING_BIND_SET_U8
-#undef LEGSWING_BIND_SET_D
-  return p;
+  return bind::params_from_doubles(values.data());
 }
 
 Params params_checked(const std::vector<double>& values) {
-  const Params p = params_raw(values);
-  const ParamStatus status = validate(p);
-  if (status != kParamOk) {
-    throw std::invalid_argument("invalid parameter set (ParamStatus " + std::to_string(status) + ")");
-  }
-  return p;
+  return bind::validated(params_raw(values));
 }
 
 std::vector<double> params_values(const Params& p) {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "legswing/params.hpp"
+#include "params_bind.hpp"
 #include "legswing/plant/event_loop.hpp"
 #include "legswing/plant/pendulum.hpp"
 #include "legswing/plant/trig.hpp"
@@ -25,20 +26,7 @@ using I32 = py::array_t<int32_t, py::array::c_style | py::array::forcecast>;
 
 // Params in table order, as core.cpp's binding builds them, validated.
 Params params_row(const double* values) {
-  Params p = default_params();
-  uint16_t index = 0;
-#define LEGSWING_BIND_SET_D(name) p.name = values[index];
-#define LEGSWING_BIND_SET_U8(name) p.name = static_cast<uint8_t>(values[index]);
-#define LEGSWING_BIND_SET(name, kind, dflt, lo, hi, unit, doc) LEGSWING_BIND_SET_##kind(name) ++index;
-  LEGSWING_PARAMS(LEGSWING_BIND_SET)
-#undef LEGSWING_BIND_SET
-#undef LEGSWING_BIND_SET_U8
-#undef LEGSWING_BIND_SET_D
-  const ParamStatus status = validate(p);
-  if (status != kParamOk) {
-    throw std::invalid_argument("invalid parameter set (ParamStatus " + std::to_string(status) + ")");
-  }
-  return p;
+  return bind::validated(bind::params_from_doubles(values));
 }
 
 void check_index(const int32_t* idx, py::ssize_t n, py::ssize_t limit, const char* what) {

@@ -14,6 +14,7 @@ from typing import Any
 from legswing import _native
 from legswing.host.analysis.replay import param_values
 from legswing.sim.reference import core as ref
+from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import Params, params_from_mapping
 
 # t_us theta_f omega_f event event_lag z acted adapted pred_error u_cmd u_applied
@@ -75,3 +76,16 @@ def run_native(params: Params, script: list[tuple[Any, ...]]) -> list[bytes]:
 
 def params_with(**overrides: Any) -> Params:
     return params_from_mapping(overrides)
+
+
+def reference_events(p: Params, directions: list[int], zs: list[float]) -> list[tuple]:
+    """The reference's on_event over (direction, z): the rows of _native.event_sequence."""
+    s = AdaptState()
+    adapt_reset(s, p)
+    rows = []
+    for d, z in zip(directions, zs, strict=True):
+        r = on_event(p, s, d, z)
+        rows.append((r.acted, r.adapted, r.pred_error, r.dz, r.u_cmd, r.u_applied,
+                     s.a[0], s.b[0], s.c[0], s.a[1], s.b[1], s.c[1], s.a[2], s.b[2], s.c[2],
+                     r.numeric_fault))
+    return rows

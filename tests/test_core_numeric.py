@@ -14,7 +14,6 @@ import dataclasses
 import pytest
 
 from legswing import _native
-from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import (
     PARAM_IDS,
     Params,
@@ -24,18 +23,7 @@ from legswing.sim.reference.params import (
     validate,
 )
 from tests.conftest import bits
-
-
-def _ref_events(p: Params, dirs: list[int], zs: list[float]) -> list[tuple]:
-    s = AdaptState()
-    adapt_reset(s, p)
-    rows = []
-    for d, z in zip(dirs, zs):
-        r = on_event(p, s, d, z)
-        rows.append((r.acted, r.adapted, r.pred_error, r.dz, r.u_cmd, r.u_applied,
-                     s.a[0], s.b[0], s.c[0], s.a[1], s.b[1], s.c[1], s.a[2], s.b[2], s.c[2],
-                     r.numeric_fault))
-    return rows
+from tests.core_drive import reference_events
 
 
 def _bits(rows: list[tuple]) -> list[tuple]:
@@ -62,7 +50,7 @@ def test_law_faults_instead_of_dividing_by_a_subnormal_b() -> None:
     p = dataclasses.replace(Params(), b1_lo=1e-310, b1=1e-310, b1_hi=1e-310)
     dirs, zs = [1, 1, 1, -1, 1], [4.0, 5.5, 4.9, 3.0, 6.0]
     native = _native.event_sequence(param_values(p), dirs, zs, checked=False)
-    ref = _ref_events(p, dirs, zs)
+    ref = reference_events(p, dirs, zs)
     assert _bits([tuple(r) for r in native]) == _bits(ref)
     for row in ref:
         if row[0] or row[-1]:  # every event that would act faults instead
@@ -75,7 +63,7 @@ def test_law_never_stores_a_non_finite_estimate() -> None:
     p = dataclasses.replace(Params(), a1_hi=1e300, a1=1e300, z0=0.0, lambda_a=1.9)
     dirs, zs = [1, 1, 1], [1e300, 1e300, 1e300]
     native = _native.event_sequence(param_values(p), dirs, zs, checked=False)
-    ref = _ref_events(p, dirs, zs)
+    ref = reference_events(p, dirs, zs)
     assert _bits([tuple(r) for r in native]) == _bits(ref)
     assert all(row[-1] for row in ref)
     for row in ref:
@@ -88,6 +76,6 @@ def test_valid_sets_never_reach_the_guard() -> None:
     dirs = [1, -1] * 50
     zs = [4.9298 + 0.3 * ((i * 7919) % 13 - 6) / 6 for i in range(100)]
     native = _native.event_sequence(param_values(p), dirs, zs)
-    ref = _ref_events(p, dirs, zs)
+    ref = reference_events(p, dirs, zs)
     assert _bits([tuple(r) for r in native]) == _bits(ref)
     assert not any(row[-1] for row in ref)

@@ -20,20 +20,9 @@ from legswing.host.twin.twin import TwinOptions, build_setup, default_law, run_t
 from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import Params, ParamStatus, param_values, validate
 from legswing.sim.synthetic import swinging_stream
+from tests.core_drive import reference_events
 from tests.test_equivalence import valid_params
 from tests.test_qemu_replay import assert_three_agree
-
-
-def _reference_rows(p: Params, directions: list[int], zs: list[float]) -> list[tuple]:
-    s = AdaptState()
-    adapt_reset(s, p)
-    rows = []
-    for d, z in zip(directions, zs):
-        r = on_event(p, s, d, z)
-        rows.append((r.acted, r.adapted, r.pred_error, r.dz, r.u_cmd, r.u_applied,
-                     s.a[0], s.b[0], s.c[0], s.a[1], s.b[1], s.c[1], s.a[2], s.b[2], s.c[2],
-                     r.numeric_fault))
-    return rows
 
 
 def _bits(row: tuple) -> tuple:
@@ -48,7 +37,7 @@ def test_event_law_bit_exact(params: Params, seed: int, n: int) -> None:
     directions = [1 if (k % 2 == 0 or rng.random() < 0.1) else -1 for k in range(n)]
     zs = (params.z0 * (1.0 + rng.normal(0.0, rng.choice([0.0, 0.01, 0.3]), n))).tolist()
     native = _native.event_sequence(param_values(params), directions, zs)
-    ref = _reference_rows(params, directions, zs)
+    ref = reference_events(params, directions, zs)
     assert [_bits(tuple(r)) for r in native] == [_bits(r) for r in ref]
 
 
