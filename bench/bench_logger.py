@@ -1,15 +1,20 @@
 """Logger CPU per telemetry frame: the tree before this work and this one, one run.
 
-Prints ``name: value unit`` lines. The stream is the firmware's own bytes
-(legswing._native.Firmware swinging a synthetic pendulum, with set_param
-commands and replies in it), written once to a file; each path then feeds
-it to its Recorder in 4 KiB reads, as the logger's loop does, in a fresh
-interpreter: "old" is ``--old-python`` (another checkout's interpreter, e.g.
-main before this work; same protocol version), "new" this one. CPU is the
-worker's process time over the feeding alone; the best of ``--repeat``
-rounds, rounds alternate. Both must write the same ticks.csv bytes.
-Optionally the live logger (``legswing log`` on a pty, the native device
-writing at ``--live-rate``): its CPU per frame, start-up included.
+Prints ``name: value unit`` lines. Each tree is fed a stream its own
+firmware produced (the trees may speak different protocol versions: the
+old tree of issue 14 speaks v1, this one v3): the firmware's own bytes
+(``legswing._native.Firmware`` of that tree, through that tree's
+tests/host_device.py, swinging a synthetic pendulum, with the same frame
+count and the same set_param/get_all_params commands and replies in it),
+made by that tree's interpreter and written to a file. Each tree then feeds
+its stream to its Recorder in 4 KiB reads, as the logger's loop did, in a
+fresh interpreter: "old" is ``--old-python`` (another checkout's
+interpreter), "new" this one. CPU is the worker's process time over the
+feeding alone; the best of ``--repeat`` rounds, rounds alternate. The two
+ticks.csv cannot be compared across protocol versions (their columns
+differ), so this tree's bulk ticks.csv is checked against what its row
+path (every frame a dataclass, ``telemetry_rows``) writes for the same
+stream: the same bytes. The live logger on a pty: bench/bench_logger_live.py.
 Run: ``python bench/bench_logger.py --old-python OLD/.venv/bin/python``.
 """
 
@@ -18,15 +23,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
 RATE_HZ = 200.0
 CHUNK = 4096
 
@@ -35,8 +37,45 @@ def line(name: str, value: float, unit: str) -> None:
     print(f"{name}: {value:.4g} {unit}", flush=True)
 
 
-def worker(stream_file: Path, out: Path) -> None:
-    """Feed the stream to this interpreter's Recorder; print cpu, frames, csv hash."""
+def make_streams(folder: Path, counts: list[int]) -> None:
+    """This interpreter's tree's firmware stream of each length: ``folder/stream-N.bin``.
+
+    Runs in the tree's own interpreter, with that tree's tests/host_device.py
+    and its ``legswing._native``, so the bytes are in that tree's protocol.
+    """
+    import legswing
+
+    tree = Path(legswing.__file__).resolve().parents[1]
+    sys.path.insert(0, str(tree))
+    from legswing.host.wire import codec as P
+    from tests.host_device import NativeDevice, capture
+
+    for n in counts:
+        commands = {i: [P.SetParam(id=P.param_id("lambda_a"), value=0.2 + 1e-4 * i),
+                        P.GetAllParams()] for i in range(50, n, 997)}
+        stream, _ = capture(n, device=NativeDevice(seed=1), commands=commands)
+        (folder / f"stream-{n}.bin").write_bytes(stream)
+    print(json.dumps({"tree": str(tree), "protocol_version": P.PROTOCOL_VERSION}))
+
+
+def tree_streams(python: str, folder: Path, counts: list[int]) -> dict:
+    """Run make_streams in ``python`` (cwd /, so no checkout's package shadows its own)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    done = subprocess.run([python, str(Path(__file__).resolve()), "--make-streams", str(folder),
+                           "--counts", ",".join(map(str, counts))],
+                          capture_output=True, text=True, cwd="/")
+    if done.returncode != 0:
+        raise SystemExit(f"{python}: stream maker failed: {done.stderr.strip()}")
+    info: dict = json.loads(done.stdout.splitlines()[-1])
+    return info
+
+
+def worker(stream_file: Path, out: Path, row_path: bool = False) -> None:
+    """Feed the stream to this interpreter's Recorder; print cpu, frames, csv hash.
+
+    ``row_path``: every frame through the dataclass path (FrameDecoder), as
+    before the bulk path, for the byte-identity check.
+    """
     from legswing.host.record.recorder import Recorder
     from legswing.host.run.folder import CSV_NAME, create_run_dir
 
@@ -44,6 +83,10 @@ def worker(stream_file: Path, out: Path) -> None:
     chunks = [stream[i:i + CHUNK] for i in range(0, len(stream), CHUNK)]
     run = create_run_dir(out)
     rec = Recorder(run, source="bench", host_clock=True)
+    if row_path:
+        from legswing.host.wire import codec as P
+
+        rec.decoder = P.FrameDecoder()
     t0 = time.process_time()
     for c in chunks:
         rec.feed(c, 0.25)
@@ -54,65 +97,42 @@ def worker(stream_file: Path, out: Path) -> None:
     print(json.dumps({"cpu": cpu, "frames": rec.telemetry_frames, "csv": digest}))
 
 
-def _run_worker(python: str, stream_file: Path, out: Path) -> dict:
+def _run_worker(python: str, stream_file: Path, out: Path, row_path: bool = False) -> dict:
     done = subprocess.run([python, str(Path(__file__).resolve()), "--worker", str(stream_file),
-                           "--out", str(out)], capture_output=True, text=True, cwd="/")
+                           "--out", str(out), *(["--row-path"] if row_path else [])],
+                          capture_output=True, text=True, cwd="/")
     if done.returncode != 0:
         raise SystemExit(f"{python}: worker failed: {done.stderr.strip()}")
     return json.loads(done.stdout.splitlines()[-1])
 
 
 def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
-    sys.path.insert(0, str(ROOT))
-    from legswing.host.wire import codec as P
-    from tests.host_device import NativeDevice, capture
-
-    commands = {i: [P.SetParam(id=P.param_id("lambda_a"), value=0.2 + 1e-4 * i),
-                    P.GetAllParams()] for i in range(50, n_frames, 997)}
-    stream, _ = capture(n_frames, device=NativeDevice(seed=1), commands=commands)
     best = {"old": float("inf"), "new": float("inf")}
     got: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as tmp:
-        stream_file = Path(tmp) / "stream.bin"
-        stream_file.write_bytes(stream)
+        pythons = {"old": old_python, "new": sys.executable}
+        streams = {}
+        for name, python in pythons.items():
+            info = tree_streams(python, Path(tmp) / name, [n_frames])
+            streams[name] = Path(tmp) / name / f"stream-{n_frames}.bin"
+            line(f"logger_{name}_protocol_version", info["protocol_version"], "")
         for r in range(repeat):
-            for name, python in (("old", old_python), ("new", sys.executable)):
-                got[name] = _run_worker(python, stream_file, Path(tmp) / f"{name}{r}")
+            for name, python in pythons.items():
+                got[name] = _run_worker(python, streams[name], Path(tmp) / f"{name}{r}")
                 best[name] = min(best[name], got[name]["cpu"])
+        row_path = _run_worker(sys.executable, streams["new"], Path(tmp) / "rows", row_path=True)
     counted = got["new"]["frames"]
     old_us = 1e6 * best["old"] / got["old"]["frames"]
     new_us = 1e6 * best["new"] / counted
     line("logger_frames", counted, "frames")
+    line("logger_old_frames", got["old"]["frames"], "frames")
     line("logger_old_cpu_per_frame", old_us, "us")
     line("logger_new_cpu_per_frame", new_us, "us")
     line("logger_new_over_old", 100.0 * new_us / old_us, "%")
     line("logger_old_headroom_over_200hz", 1e6 / old_us / RATE_HZ, "x (one core)")
     line("logger_new_headroom_over_200hz", 1e6 / new_us / RATE_HZ, "x (one core)")
-    line("logger_ticks_csv_identical", int(got["old"]["csv"] == got["new"]["csv"]), "bool")
-
-
-def bench_live(frames: int, rate: float) -> None:
-    from legswing.host.run.read import read_run
-
-    with tempfile.TemporaryDirectory() as tmp_s:
-        tmp = Path(tmp_s)
-        w = subprocess.Popen([sys.executable, str(ROOT / "tests" / "host_device.py"), "--device",
-                              "native", "--link", str(tmp / "tty"), "--truth",
-                              str(tmp / "truth.jsonl"), "--frames", str(frames), "--linger", "0.5",
-                              "--rate", str(rate)],
-                             stdout=subprocess.PIPE, cwd=ROOT)
-        assert w.stdout is not None and w.stdout.readline().strip() == b"READY"
-        log = subprocess.Popen([sys.executable, "-m", "legswing", "log", "--port", str(tmp / "tty"),
-                                "--out", str(tmp / "runs"), "--status-every", "60"],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT)
-        w.wait()
-        log.send_signal(signal.SIGTERM)
-        _, _, usage = os.wait4(log.pid, 0)
-        run = read_run(next((tmp / "runs").iterdir()))
-        cpu = usage.ru_utime + usage.ru_stime
-        n = run.sidecar["counters"]["telemetry_frames"]
-        line("logger_live_frames", n, "frames")
-        line("logger_live_cpu_per_frame", 1e6 * cpu / max(n, 1), "us (start-up included)")
+    line("logger_row_path_cpu_per_frame", 1e6 * row_path["cpu"] / row_path["frames"], "us")
+    line("logger_ticks_csv_bulk_equals_row_path", int(got["new"]["csv"] == row_path["csv"]), "bool")
 
 
 def main() -> None:
@@ -120,20 +140,21 @@ def main() -> None:
     ap.add_argument("--old-python", help="interpreter of the old tree")
     ap.add_argument("--frames", type=int, default=40_000)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--live-frames", type=int, default=0,
-                    help="also run the live logger on a pty for this many frames")
-    ap.add_argument("--live-rate", type=float, default=4000.0, help="frames/s of the live device")
     ap.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--row-path", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--make-streams", type=Path, help=argparse.SUPPRESS)
+    ap.add_argument("--counts", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.make_streams is not None:
+        make_streams(args.make_streams, [int(n) for n in args.counts.split(",")])
+        return
     if args.worker is not None:
-        worker(args.worker, args.out)
+        worker(args.worker, args.out, args.row_path)
         return
     if args.old_python is None:
         ap.error("--old-python is required")
     bench_in_process(args.frames, args.repeat, args.old_python)
-    if args.live_frames:
-        bench_live(args.live_frames, args.live_rate)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@
 #include <cstdlib>
 #include <deque>
 #include <string>
+#include <stdexcept>
 #include <vector>
 
 #include "legswing/app/firmware.hpp"
@@ -442,6 +443,36 @@ void bind_firmware(py::module_& m) {
     const std::string s = b;
     return proto::crc16(reinterpret_cast<const uint8_t*>(s.data()), s.size());
   });
+  // The host's bulk telemetry test (host/wire/bulk.py), one call per read:
+  // each chunk (a frame's COBS bytes, no delimiter) decoded by the firmware's
+  // own COBS decoder, kept only if it is exactly `size` bytes of protocol
+  // `version` and message `type`, with zero command entries and decisions
+  // (the two bytes at `n_at`) and a right CRC (the firmware's crc16, stored
+  // little-endian in the last two bytes); None for every other chunk, which
+  // the host decodes (and counts) itself.
+  m.def("proto_plain_frames", [](const py::list& chunks, size_t size, uint8_t version,
+                                 uint8_t type, size_t n_at) {
+    if (size < 4 || n_at + 2 > size - 2) throw std::invalid_argument("bad plain frame layout");
+    const size_t n_chunks = static_cast<size_t>(py::len(chunks));
+    py::list out(n_chunks);
+    std::vector<uint8_t> raw(size);
+    for (size_t i = 0; i < n_chunks; ++i) {
+      PyObject* item = PyList_GET_ITEM(chunks.ptr(), static_cast<Py_ssize_t>(i));
+      if (!PyBytes_Check(item)) throw std::invalid_argument("chunks must be bytes");
+      const auto* in = reinterpret_cast<const uint8_t*>(PyBytes_AS_STRING(item));
+      const size_t n = static_cast<size_t>(PyBytes_GET_SIZE(item));
+      size_t len = 0;
+      const bool plain =
+          n > 0 && proto::cobs_decode(in, n, raw.data(), raw.size(), &len) && len == size &&
+          raw[0] == version && raw[1] == type && raw[n_at] == 0 && raw[n_at + 1] == 0 &&
+          proto::crc16(raw.data(), size - 2) ==
+              static_cast<uint16_t>(raw[size - 2] | (raw[size - 1] << 8));
+      out[i] = plain ? py::object(py::bytes(reinterpret_cast<const char*>(raw.data()), size))
+                     : py::object(py::none());
+    }
+    return out;
+  }, py::arg("chunks"), py::arg("size"), py::arg("version"), py::arg("type"), py::arg("n_at"),
+     "[decoded plain telemetry frame or None] for each COBS chunk (host/wire/bulk.py)");
   m.def("proto_cobs_encode", [](const py::bytes& b) {
     const std::string s = b;
     std::vector<uint8_t> out(proto::cobs_max_encoded(s.size()));

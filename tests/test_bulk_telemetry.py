@@ -17,6 +17,7 @@ from cobs import cobs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import CSV_NAME, create_run_dir
 from legswing.host.wire import bulk
@@ -101,3 +102,48 @@ def test_the_cobs_package_decodes_as_the_hand_written_decoder(data: bytes) -> No
 @given(st.binary(max_size=600))
 def test_cobs_package_round_trips_the_encoder(data: bytes) -> None:
     assert cobs.decode(P.cobs_encode(data)) == data
+
+
+_FRAMES = capture(300, device=NativeDevice(seed=6),
+                  commands={i: [P.SetParam(id=P.param_id("lambda_a"), value=0.3)]
+                            for i in range(3, 300, 41)})[1]
+
+
+def _python_plain(chunk: bytes) -> bytes | None:
+    """What the Python side would take as a plain frame: the cobs package, then bulk._plain."""
+    try:
+        raw = cobs.decode(chunk)
+    except cobs.DecodeError:
+        return None
+    return raw if bulk._plain(raw) else None
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.integers(0, len(_FRAMES) - 1), st.lists(st.tuples(st.integers(0, 400), st.integers(1, 255)),
+                                                   max_size=3),
+       st.sampled_from(["keep", "cut", "extend"]))
+def test_the_native_plain_test_keeps_exactly_what_the_python_one_keeps(
+        k: int, flips: list[tuple[int, int]], shape: str) -> None:
+    """Real frames (plain, with commands, with decisions), damaged or not: the
+    native test (the firmware's COBS and CRC) returns the same bytes as the
+    cobs package and bulk._plain, or None where they refuse."""
+    chunk = bytearray(_FRAMES[k][:-1])
+    for at, delta in flips:
+        if at < len(chunk):
+            chunk[at] = (chunk[at] + delta) & 0xFF or 1  # stays zero-free, as a split chunk is
+    if shape == "cut":
+        del chunk[len(chunk) // 2:]
+    elif shape == "extend":
+        chunk += b"\x07\x01\x02"
+    data = bytes(chunk)
+    [got] = _native.proto_plain_frames([data], bulk.PLAIN_SIZE, P.PROTOCOL_VERSION,
+                                       P.Telemetry.TYPE, bulk._N_CMDS_AT)
+    assert got == _python_plain(data)
+
+
+def test_most_real_frames_are_plain_for_the_native_test_too() -> None:
+    chunks = [f[:-1] for f in _FRAMES]
+    got = _native.proto_plain_frames(chunks, bulk.PLAIN_SIZE, P.PROTOCOL_VERSION,
+                                     P.Telemetry.TYPE, bulk._N_CMDS_AT)
+    assert got == [_python_plain(c) for c in chunks]
+    assert 0.8 * len(chunks) < sum(g is not None for g in got) < len(chunks)

@@ -8,12 +8,17 @@ says which frames it wrote, when, and whether each went out intact.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import select
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
+import tty
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -21,6 +26,7 @@ import pytest
 
 from legswing.host.analysis.verify import verify_run
 from legswing.host.device import commands as K
+from legswing.host.device import relay
 from legswing.host.run.read import Run, read_run
 from legswing.host.wire import codec as P
 
@@ -246,3 +252,81 @@ def test_real_firmware_bytes_over_the_pty_verify(rig: Rig) -> None:
     res = verify_run(run.path)
     assert res.ok, res.mismatch.describe() if res.mismatch else res.notes
     assert res.verified_ticks == run.rows and res.decisions > 5
+
+
+def test_a_stream_faster_than_the_logger_is_recorded_whole_and_as_offline(tmp_path: Path) -> None:
+    """The firmware's bytes written as fast as the pty takes them (the logger's
+    batches of many reads): every frame on disk, ticks.csv and swings.csv the
+    bytes the recorder writes for the same stream offline, and an e-stop sent
+    through the relay mid-flood still reaches the device."""
+    from tests.host_device import capture, record
+
+    commands = {i: [P.SetParam(id=P.param_id("lambda_a"), value=0.2 + 1e-3 * i)]
+                for i in range(40, 3000, 301)}
+    stream, frames = capture(3000, commands=commands)
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    port = tmp_path / "tty"
+    port.symlink_to(os.ttyname(slave))
+    log = subprocess.Popen([sys.executable, "-m", "legswing", "log", "--port", str(port), "--out",
+                            str(tmp_path / "runs"), "--no-host-time"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    try:
+        assert select.select([master], [], [], 20)[0], "no handshake"
+        time.sleep(0.05)
+        heard = _read_all(master)
+        view = memoryview(stream)
+        half = len(view) // 2
+        while view:
+            if len(view) <= half and half:
+                half = 0
+                client = relay.connect(str(port))  # the device is a recording: no reply
+                assert client is not None
+                client.sendall(P.encode_frame(P.Estop(), seq=7))
+                client.close()
+            try:
+                view = view[os.write(master, view[:4096]):]
+            except BlockingIOError:
+                select.select([], [master], [], 0.05)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            heard += _read_all(master)
+            if _input_queue(slave) == 0:
+                break
+            time.sleep(0.01)
+        time.sleep(0.3)
+        log.send_signal(signal.SIGTERM)
+        out, err = log.communicate(timeout=20)
+        assert log.returncode == 0, err
+        heard += _read_all(master)
+    finally:
+        if log.poll() is None:
+            log.kill()
+        os.close(master)
+        os.close(slave)
+    [live] = list((tmp_path / "runs").iterdir())
+    offline = record(stream, tmp_path / "offline")
+    for name in ("ticks.csv", "swings.csv"):
+        assert (live / name).read_bytes() == (offline / name).read_bytes(), name
+    counters = json.loads((live / "run.json").read_text())["counters"]
+    assert counters["telemetry_frames"] == len(frames) and counters["dropped_frames"] == 0
+    sent = [P.decode_frame(c) for c in heard.split(b"\x00") if c]
+    assert any(isinstance(m, P.Estop) for m in sent)
+
+
+def _read_all(master: int) -> bytes:
+    got = b""
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except (BlockingIOError, OSError):
+            return got
+        if not data:
+            return got
+        got += data
+
+
+def _input_queue(fd: int) -> int:
+    """Bytes in the pty's input queue the logger has not read yet."""
+    return int(struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0])

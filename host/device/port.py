@@ -25,6 +25,9 @@ import serial
 # The Teensy's USB serial ignores the baud rate; a UART bridge does not.
 DEFAULT_BAUD = 2_000_000
 READ_TIMEOUT_S = 0.05
+# One read takes at most this much; a tty hands out at most its line
+# discipline's buffer (4 KiB on Linux) per read anyway.
+READ_BYTES = 1 << 16
 RETRY_S = 0.2
 
 
@@ -102,7 +105,9 @@ class Link:
     gaps: list[Gap] = field(default_factory=list)
     reopens: int = 0
     dropped_writes: int = 0  # frames not queued (queue full) or discarded by an e-stop
+    woken: bool = False  # the last read's wait was ended by one of its ``wake`` descriptors
     _port: Any = None
+    _fd: int | None = None  # read directly: a device path's descriptor (None for a URL)
     _next_try: float = 0.0
     # Frames waiting to go out, whole; the one being written is _partial.
     # The logger's own output queue: never blocks its loop, and an e-stop
@@ -111,30 +116,45 @@ class Link:
     _partial: bytes = b""
 
     def open(self) -> None:
-        self._port = open_port(self.url, self.baudrate)
+        self._set_port(open_port(self.url, self.baudrate))
+
+    def _set_port(self, port: Any) -> None:
+        self._port = port
+        # pyserial's posix port is opened O_NONBLOCK, so a direct read never blocks
+        self._fd = None if port is None or "://" in self.url else _fileno(port)
 
     @property
     def up(self) -> bool:
         return self._port is not None
 
-    def read(self, wake: Sequence[int] = ()) -> bytes:
-        """Whatever has arrived, waiting at most READ_TIMEOUT_S for the first byte.
+    def read(self, wake: Sequence[int] = (), timeout: float = READ_TIMEOUT_S) -> bytes:
+        """Whatever has arrived (at most READ_BYTES), waiting at most ``timeout`` for it.
 
         ``wake``: other descriptors (the relay's sockets) that end the wait
         early when readable, so a command is forwarded at once rather than
-        after the read timeout; b"" is returned then.
+        after the read timeout; ``woken`` says whether one did (b"" is
+        returned if the port had nothing then).
+
+        A device path is read straight from its descriptor: one select and
+        one read per call. URL transports (socket://, rfc2217://) keep
+        pyserial's own read, and ``woken`` is then always True (their wait
+        cannot include ``wake``, so the caller serves the relay every turn).
         """
         if self._port is None:
+            self.woken = True
             self._try_reopen()
             if self._port is None:
-                time.sleep(min(self.retry_s, READ_TIMEOUT_S))
+                time.sleep(min(self.retry_s, timeout))
                 return b""
+        if self._fd is not None:
+            return self._read_fd(self._fd, wake, timeout)
+        self.woken = True
         try:
             waiting = self._port.in_waiting
             if waiting == 0 and wake:
                 fd = _fileno(self._port)
                 if fd is not None:
-                    ready, _, _ = select.select([fd, *wake], [], [], READ_TIMEOUT_S)
+                    ready, _, _ = select.select([fd, *wake], [], [], timeout)
                     if fd not in ready:
                         return b""
                     waiting = self._port.in_waiting
@@ -143,6 +163,28 @@ class Link:
         except (serial.SerialException, OSError) as exc:
             self._lost(str(exc))
             return b""
+
+    def _read_fd(self, fd: int, wake: Sequence[int], timeout: float) -> bytes:
+        try:
+            ready, _, _ = select.select([fd, *wake], [], [], timeout)
+        except OSError as exc:
+            self._lost(str(exc))
+            return b""
+        port_ready = fd in ready
+        self.woken = len(ready) > port_ready
+        if not port_ready:
+            return b""
+        try:
+            data = os.read(fd, READ_BYTES)
+        except BlockingIOError:
+            return b""
+        except OSError as exc:  # EIO: the cable was pulled, the pty's other end closed
+            self._lost(str(exc))
+            return b""
+        if not data:  # readable yet empty: how a vanished device reads (pyserial says the same)
+            self._lost("device reports readiness to read but returned no data "
+                       "(device disconnected or multiple access on port?)")
+        return data
 
     def write(self, data: bytes, *, urgent: bool = False) -> bool:
         """Queue one whole frame for the port and send what the port takes now.
@@ -207,7 +249,7 @@ class Link:
                 self._port.close()
             except (serial.SerialException, OSError):
                 pass
-            self._port = None
+            self._set_port(None)
 
     def _lost(self, reason: str) -> None:
         self._partial = b""
@@ -222,7 +264,7 @@ class Link:
             return
         self._next_try = now + self.retry_s
         try:
-            self._port = open_port(self.url, self.baudrate)
+            self._set_port(open_port(self.url, self.baudrate))
         except PortError:
             return
         self.reopens += 1

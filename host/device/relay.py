@@ -90,7 +90,8 @@ def peer_uid(sock: socket.socket) -> int:
 
 
 class RelayServer:
-    """The logger's side: non-blocking, served once per loop turn."""
+    """The logger's side: non-blocking, served in every loop turn that its
+    sockets woke (or while a connection is on probation)."""
 
     def __init__(self, url: str) -> None:
         self.path = socket_path(url)
@@ -160,6 +161,11 @@ class RelayServer:
             else:
                 keep.append((conn, deadline))
         self._on_probation = keep
+
+    @property
+    def reviewing(self) -> bool:
+        """Connections wait on probation: poll() must run every turn, woken or not."""
+        return bool(self._on_probation)
 
     def wake_fds(self) -> list[int]:
         """Descriptors whose readiness means work for poll(): the listening

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from legswing.host.device.identity import describe as describe_identity
-from legswing.host.device.port import DEFAULT_BAUD, Link
+from legswing.host.device.port import DEFAULT_BAUD, READ_TIMEOUT_S, Link
 from legswing.host.device.relay import RelayServer, is_estop
 from legswing.host.record.live import LiveFeed, LiveViewers, TerminalView
 from legswing.host.record.recorder import Recorder, RecordError
@@ -37,6 +37,13 @@ from legswing.host.wire import codec as P
 HANDSHAKE_TIMEOUT_S = 3.0
 _IDENTIFY_RETRY_S = 0.5
 DRAIN_S = 0.5  # at most this long recording what the port holds after a stop signal
+# The record loop gathers reads into batches of at most FEED_BYTES, held at
+# most FEED_S, and checks the recorder's flush schedule every SERVICE_S:
+# per-turn costs (a NumPy batch, a clock check) are then paid per batch,
+# not per read. Both delays are small against the 0.25 s flush period.
+FEED_BYTES = 1 << 16
+FEED_S = 0.005
+SERVICE_S = 0.01
 
 
 class LoggerError(RuntimeError):
@@ -232,7 +239,7 @@ def log(
                     status = None  # the live view shows what the status line would
             t0 = time.monotonic()
             try:
-                rec.feed(hs.pending, 0.0)
+                rec.feed(hs.pending, 0.0 if host_time else None)  # no clock: no host_s, not even here
                 reason = _record(link, relay, rec, seqs, t0, duration, status, status_every,
                                  stop, host_time, signalled)
             except RecordError as exc:
@@ -260,18 +267,30 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             duration: float | None, status: TextIO | None, status_every: float | None,
             stop: threading.Event | None, host_time: bool = True,
             signalled: StopRequest | None = None) -> str:
+    """The loop: wait for the port or the relay, forward commands, record in batches.
+
+    A turn costs a select and a read; the relay is served only when its
+    sockets woke the wait, the recorder's flush schedule is checked every
+    SERVICE_S. What the port delivers is gathered into one batch (at most
+    FEED_BYTES, at most FEED_S old) and recorded at once, which is what
+    keeps the CPU per frame low when the device sends faster than one
+    frame per read.
+    """
     tty = status is not None and status.isatty()
     every = status_every if status_every is not None else (0.5 if tty else 5.0)
     meter = RateMeter()
     meter.add(t0, rec.telemetry_frames)
     next_status = t0 + every
+    next_service = t0
     gaps_seen = 0
     seq_gaps_seen = 0
+    batch = _Batch(rec, t0, host_time)
     if signalled is not None:
         signalled.deferred = True
     try:
         while True:
             if signalled is not None and signalled.asked:
+                batch.feed()
                 _drain(link, rec, t0, host_time)
                 return signalled.reason
             now = time.monotonic()
@@ -280,21 +299,15 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             if stop is not None and stop.is_set():
                 return "stopped"
             was_up = link.up
-            data = link.read(relay.wake_fds())
+            wait = READ_TIMEOUT_S if not batch.data else max(0.0, batch.due - now)
+            data = link.read(relay.wake_fds(), wait)
+            if link.woken or relay.reviewing:
+                _forward(link, relay)  # before the batch is recorded: an e-stop waits for nothing
             now = time.monotonic()
-            rec.feed(data, now - t0 if host_time else None)
+            batch.add(data, now)
+            if batch.data and (not data or not link.up or batch.full(now)):
+                batch.feed()
             link.pump()
-            for frame in relay.poll():
-                # an e-stop goes ahead of everything still queued for the
-                # device: commands queued before it and not yet sent are
-                # discarded (their clients time out), as the firmware does;
-                # the OS's own queue is flushed too where it can be (a tty)
-                if is_estop(frame):
-                    link.discard_output()
-                    # a leading 0x00 ends whatever the flush cut in half
-                    link.write(b"\x00" + frame, urgent=True)
-                elif not link.write(frame):
-                    relay.dropped += 1
             if len(link.gaps) != gaps_seen or (link.up and not was_up):
                 if len(link.gaps) > gaps_seen:
                     for g in link.gaps[gaps_seen:]:
@@ -308,7 +321,9 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
             if rec.seq_gaps != seq_gaps_seen:
                 seq_gaps_seen = rec.seq_gaps
                 link.write(seqs.frame(P.GetAllParams()))
-            rec.service(now)
+            if now >= next_service:
+                next_service = now + SERVICE_S
+                rec.service(now)
             if status is not None and now >= next_status:
                 next_status = now + every
                 meter.add(now, rec.telemetry_frames)
@@ -324,8 +339,57 @@ def _record(link: Link, relay: RelayServer, rec: Recorder, seqs: _CommandSeq, t0
     finally:
         if signalled is not None:
             signalled.deferred = False
+        batch.feed()  # whatever the loop read is recorded, however it ended
         if status is not None and tty:
             status.write("\n")
+
+
+def _forward(link: Link, relay: RelayServer) -> None:
+    """Write the relay clients' frames to the device, e-stops first."""
+    for frame in relay.poll():
+        # an e-stop goes ahead of everything still queued for the
+        # device: commands queued before it and not yet sent are
+        # discarded (their clients time out), as the firmware does;
+        # the OS's own queue is flushed too where it can be (a tty)
+        if is_estop(frame):
+            link.discard_output()
+            # a leading 0x00 ends whatever the flush cut in half
+            link.write(b"\x00" + frame, urgent=True)
+        elif not link.write(frame):
+            relay.dropped += 1
+
+
+class _Batch:
+    """Bytes read but not yet recorded: one Recorder.feed for many reads.
+
+    Its rows carry the host time of the read that completed it (a batch
+    spans at most FEED_S). A stop, a port loss or an idle port records it
+    at once, so nothing read is lost and gaps are placed at the right row.
+    """
+
+    def __init__(self, rec: Recorder, t0: float, host_time: bool) -> None:
+        self.rec = rec
+        self.t0 = t0
+        self.host_time = host_time
+        self.data = bytearray()
+        self.due = 0.0  # recorded by then at the latest
+        self.read_at = 0.0
+
+    def add(self, data: bytes, now: float) -> None:
+        if data:
+            if not self.data:
+                self.due = now + FEED_S
+            self.data += data
+            self.read_at = now
+
+    def full(self, now: float) -> bool:
+        return len(self.data) >= FEED_BYTES or now >= self.due
+
+    def feed(self) -> None:
+        if self.data:
+            data = bytes(self.data)
+            self.data.clear()
+            self.rec.feed(data, self.read_at - self.t0 if self.host_time else None)
 
 
 def _drain(link: Link, rec: Recorder, t0: float, host_time: bool) -> None:

@@ -62,6 +62,7 @@ class _SyncedFile:
         self._fd = open_exclusive(path)
         self._pending: list[tuple[bytes, int]] = []  # (bytes, records in them)
         self._pending_bytes = 0
+        self._pending_records = 0  # the sum over _pending, kept: asked for every frame
         self._size = 0  # bytes of whole records in the file
         self.records_on_disk = 0
         self.failed: OSError | None = None
@@ -70,6 +71,7 @@ class _SyncedFile:
         if self.failed is None:
             self._pending.append((data, records))
             self._pending_bytes += len(data)
+            self._pending_records += records
             if self._pending_bytes >= _BUFFER_BYTES:
                 self.flush()
 
@@ -78,6 +80,7 @@ class _SyncedFile:
             return
         chunks, self._pending = self._pending, []
         self._pending_bytes = 0
+        self._pending_records = 0
         for data, records in chunks:
             try:
                 write_all(self._fd, data)
@@ -144,7 +147,7 @@ class TickCsv(_SyncedFile):
     @property
     def rows(self) -> int:
         """Rows in the file (whole rows only; pending ones once flushed)."""
-        return self.records_on_disk + sum(n for _, n in self._pending)
+        return self.records_on_disk + self._pending_records
 
     def write_rows(self, rows: Iterable[Sequence[Cell]]) -> None:
         lines = []

@@ -25,6 +25,7 @@ import struct
 import numpy as np
 from cobs import cobs as _cobs
 
+from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 from legswing.host.wire.codec import (
     CRC_SIZE,
     HEADER_SIZE,
@@ -33,6 +34,7 @@ from legswing.host.wire.codec import (
     TICKS_PER_FRAME,
     FrameDecoder,
     Message,
+    StreamStats,
     Telemetry,
     cobs_decode,
     decode_raw_frame,
@@ -88,6 +90,48 @@ class BulkFrameDecoder(FrameDecoder):
     entries and decisions and a good CRC takes the fast path; anything else
     is decoded, or rejected and counted, exactly as by FrameDecoder.
     """
+
+    def _frames(self, chunks: list[bytes], out: list[Message]) -> None:
+        """FrameDecoder._frames, the plain-frame test done for all chunks in one native call.
+
+        The first chunk goes through the general path (resync and overflow
+        rules); every later one is an ordinary frame (see FrameDecoder._frames).
+        ``_native.proto_plain_frames`` is the firmware's own COBS decoder and
+        CRC with _plain's checks; what it does not return goes through
+        FrameDecoder's path, so errors are counted as ever.
+        """
+        if not chunks:
+            return
+        super()._frames(chunks[:1], out)
+        rest = chunks[1:]
+        if not rest:
+            return
+        st = self.stats
+        tel = st.streams.get(_TELEMETRY_STREAM)
+        general = super()._one
+        raws = _native.proto_plain_frames(rest, PLAIN_SIZE, PROTOCOL_VERSION, _TELEMETRY_TYPE,
+                                          _N_CMDS_AT)
+        for chunk, raw in zip(rest, raws, strict=True):
+            if raw is None:
+                if chunk:
+                    general(chunk, False, out)  # FrameDecoder._one: counted, or decoded by _decode
+                    tel = st.streams.get(_TELEMETRY_STREAM)
+                continue
+            seq = int.from_bytes(raw[2:6], "little")
+            st.frames += 1
+            # FrameDecoder._sequence, inlined: this runs for every frame
+            if tel is None:
+                tel = st.streams[_TELEMETRY_STREAM] = StreamStats()
+            tel.frames += 1
+            if tel.last_seq is not None:
+                missing = (seq - tel.last_seq - 1) & 0xFFFFFFFF
+                if missing >= 1 << 31:
+                    tel.restarts += 1
+                elif missing:
+                    tel.gaps += 1
+                    tel.lost += missing
+            tel.last_seq = seq
+            out.append(PlainTelemetry(raw, seq))  # type: ignore[arg-type]
 
     def _one(self, chunk: bytes, first: bool, out: list[Message]) -> None:
         try:

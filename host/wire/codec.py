@@ -230,14 +230,7 @@ class FrameDecoder:
             # every frame the delimiters complete, split in one pass (C speed)
             chunks = bytes(buf[:last]).split(b"\x00")
             del buf[:last + 1]
-            for chunk in chunks:
-                first = not self._synced
-                self._synced = True
-                if self._discarding:
-                    self._discarding = False
-                    continue
-                if chunk:
-                    self._one(chunk, first, out)
+            self._frames(chunks, out)
         if len(buf) > self._max:
             buf.clear()
             self._synced = True
@@ -246,6 +239,22 @@ class FrameDecoder:
                 self.stats.resyncs += 1
             self._discarding = True
         return out
+
+    def _frames(self, chunks: list[bytes], out: list[Message]) -> None:
+        """Decode each delimited chunk (delimiter removed) into ``out``.
+
+        Only the first chunk of a feed can be the first since opening (a
+        partial frame) or the rest of an overflowed one: past it, every
+        chunk is an ordinary frame (BulkFrameDecoder relies on that).
+        """
+        for chunk in chunks:
+            first = not self._synced
+            self._synced = True
+            if self._discarding:
+                self._discarding = False
+                continue
+            if chunk:
+                self._one(chunk, first, out)
 
     def _one(self, chunk: bytes, first: bool, out: list[Message]) -> None:
         st = self.stats
