@@ -7,8 +7,9 @@ old tree of issue 14 speaks v1, this one v3): the firmware's own bytes
 tests/host_device.py, swinging a synthetic pendulum, with the same frame
 count and the same set_param/get_all_params commands and replies in it),
 made by that tree's interpreter and written to a file. Each tree then feeds
-its stream to its Recorder in 4 KiB reads, as the logger's loop did, in a
-fresh interpreter: "old" is ``--old-python`` (another checkout's
+its stream to its Recorder in 4 KiB reads (one tty read, what the old loop
+fed per turn; this tree is also measured in 64 KiB batches, what its loop
+feeds when data stream in), in a fresh interpreter: "old" is ``--old-python`` (another checkout's
 interpreter), "new" this one. CPU is the worker's process time over the
 feeding alone; the best of ``--repeat`` rounds, rounds alternate. The two
 ticks.csv cannot be compared across protocol versions (their columns
@@ -30,7 +31,8 @@ import time
 from pathlib import Path
 
 RATE_HZ = 200.0
-CHUNK = 4096
+CHUNK = 4096  # one tty read: what the old loop fed per turn
+BATCH = 1 << 16  # host/record/logger.py FEED_BYTES: what the new loop feeds when data stream in
 
 
 def line(name: str, value: float, unit: str) -> None:
@@ -70,7 +72,7 @@ def tree_streams(python: str, folder: Path, counts: list[int]) -> dict:
     return info
 
 
-def worker(stream_file: Path, out: Path, row_path: bool = False) -> None:
+def worker(stream_file: Path, out: Path, row_path: bool = False, chunk: int = CHUNK) -> None:
     """Feed the stream to this interpreter's Recorder; print cpu, frames, csv hash.
 
     ``row_path``: every frame through the dataclass path (FrameDecoder), as
@@ -80,7 +82,7 @@ def worker(stream_file: Path, out: Path, row_path: bool = False) -> None:
     from legswing.host.run.folder import CSV_NAME, create_run_dir
 
     stream = stream_file.read_bytes()
-    chunks = [stream[i:i + CHUNK] for i in range(0, len(stream), CHUNK)]
+    chunks = [stream[i:i + chunk] for i in range(0, len(stream), chunk)]
     run = create_run_dir(out)
     rec = Recorder(run, source="bench", host_clock=True)
     if row_path:
@@ -97,9 +99,11 @@ def worker(stream_file: Path, out: Path, row_path: bool = False) -> None:
     print(json.dumps({"cpu": cpu, "frames": rec.telemetry_frames, "csv": digest}))
 
 
-def _run_worker(python: str, stream_file: Path, out: Path, row_path: bool = False) -> dict:
+def _run_worker(python: str, stream_file: Path, out: Path, row_path: bool = False,
+                chunk: int = CHUNK) -> dict:
     done = subprocess.run([python, str(Path(__file__).resolve()), "--worker", str(stream_file),
-                           "--out", str(out), *(["--row-path"] if row_path else [])],
+                           "--out", str(out), "--chunk", str(chunk),
+                           *(["--row-path"] if row_path else [])],
                           capture_output=True, text=True, cwd="/")
     if done.returncode != 0:
         raise SystemExit(f"{python}: worker failed: {done.stderr.strip()}")
@@ -107,7 +111,7 @@ def _run_worker(python: str, stream_file: Path, out: Path, row_path: bool = Fals
 
 
 def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
-    best = {"old": float("inf"), "new": float("inf")}
+    best = {"old": float("inf"), "new": float("inf"), "batch": float("inf")}
     got: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as tmp:
         pythons = {"old": old_python, "new": sys.executable}
@@ -120,6 +124,9 @@ def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
             for name, python in pythons.items():
                 got[name] = _run_worker(python, streams[name], Path(tmp) / f"{name}{r}")
                 best[name] = min(best[name], got[name]["cpu"])
+            batched = _run_worker(sys.executable, streams["new"], Path(tmp) / f"batch{r}",
+                                  chunk=BATCH)
+            best["batch"] = min(best["batch"], batched["cpu"])
         row_path = _run_worker(sys.executable, streams["new"], Path(tmp) / "rows", row_path=True)
     counted = got["new"]["frames"]
     old_us = 1e6 * best["old"] / got["old"]["frames"]
@@ -129,6 +136,9 @@ def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
     line("logger_old_cpu_per_frame", old_us, "us")
     line("logger_new_cpu_per_frame", new_us, "us")
     line("logger_new_over_old", 100.0 * new_us / old_us, "%")
+    batch_us = 1e6 * best["batch"] / counted
+    line("logger_new_cpu_per_frame_64k_batches", batch_us, "us (the new loop's batches)")
+    line("logger_new_64k_batches_over_old", 100.0 * batch_us / old_us, "%")
     line("logger_old_headroom_over_200hz", 1e6 / old_us / RATE_HZ, "x (one core)")
     line("logger_new_headroom_over_200hz", 1e6 / new_us / RATE_HZ, "x (one core)")
     line("logger_row_path_cpu_per_frame", 1e6 * row_path["cpu"] / row_path["frames"], "us")
@@ -143,6 +153,7 @@ def main() -> None:
     ap.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--row-path", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--chunk", type=int, default=CHUNK, help=argparse.SUPPRESS)
     ap.add_argument("--make-streams", type=Path, help=argparse.SUPPRESS)
     ap.add_argument("--counts", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -150,7 +161,7 @@ def main() -> None:
         make_streams(args.make_streams, [int(n) for n in args.counts.split(",")])
         return
     if args.worker is not None:
-        worker(args.worker, args.out, args.row_path)
+        worker(args.worker, args.out, args.row_path, args.chunk)
         return
     if args.old_python is None:
         ap.error("--old-python is required")

@@ -3,10 +3,11 @@
 Durability policy (docs/host.md):
 
 - Rows go to a user-space buffer and reach the kernel with ``flush()`` at
-  least every ``flush_s`` (0.25 s) whenever the logger loop runs, which is
-  every read timeout (50 ms) even with no data. Data handed to the kernel
-  survives the logger being killed (``kill -9``, a crash): at most the last
-  0.25 s is lost.
+  least every ``flush_s`` (0.25 s) whenever the logger loop runs: it checks
+  the schedule every 10 ms and turns at least every read timeout (50 ms)
+  even with no data, and holds what it read at most 5 ms before recording
+  it (host/record/logger.py). Data handed to the kernel survives the logger
+  being killed (``kill -9``, a crash): at most the last 0.27 s is lost.
 - ``os.fsync`` every ``fsync_s`` (2 s) and at close pushes the file to the
   disk, which bounds the loss on a power cut or kernel panic without
   paying a disk round trip on every flush.
