@@ -119,6 +119,9 @@ class PtyEnd:
             return b""
 
     def close(self) -> None:
+        # A pulled cable takes its device node with it. Left dangling, the
+        # link could name a pts number another process's pty takes next.
+        self.link.unlink(missing_ok=True)
         os.close(self.master)
         os.close(self.slave)
 

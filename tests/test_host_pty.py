@@ -178,7 +178,13 @@ def test_a_vanished_port_is_reopened_and_the_gap_recorded(rig: Rig) -> None:
     assert not away & set(seqs)
     gaps = run.sidecar["gaps"]
     assert gaps[0]["back_at"] is not None and gaps[0]["row"] == 5 * len(before)
-    assert gaps[0]["back_at"] - gaps[0]["lost_at"] >= 0.4  # the writer stayed away 0.5 s
+    # The gap spans the writer's absence: the loss is seen no earlier than the
+    # pull and the reopen no earlier than the new pty. (Not back_at - lost_at
+    # >= 0.5 s: a logger that started late reads a backlog before the loss.)
+    pulled_at = truth[100]["t"]
+    returned_at = max(t["t"] for t in truth if not t["sent"])
+    assert returned_at - pulled_at >= 0.4  # the writer stayed away 0.5 s
+    assert gaps[0]["lost_at"] >= pulled_at and gaps[0]["back_at"] >= returned_at
     c = run.sidecar["counters"]
     assert c["dropped_frames"] == seqs[-1] + 1 - len(seqs) >= len(away)
     # re-read after the reopen; the same set is counted, not stored again
