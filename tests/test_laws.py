@@ -132,8 +132,21 @@ def test_twin_default_law_holds_the_band_sooner_than_the_papers(tmp_path: Path) 
     assert new.settle_swing[2.0] is not None and new.settle_swing[2.0] <= 5
     assert paper.settle_swing[2.0] is None or paper.settle_swing[2.0] > 10
     assert new.mean_abs_error_last10_pct is not None and paper.mean_abs_error_last10_pct is not None
-    assert new.mean_abs_error_last10_pct < 0.6  # the deadbeat floor is 0.54 % (docs/laws.md)
+    assert new.mean_abs_error_last10_pct < 0.6  # the deadbeat floor is 0.56 % (docs/laws.md)
     assert new.mean_abs_error_last10_pct < paper.mean_abs_error_last10_pct
+
+
+def test_twin_filter_gate_no_longer_resets_on_noise(tmp_path: Path) -> None:
+    """Seed 5: with the core's gate 1.5 (and forgetting 0.95) the filter reset on
+    a 3-sigma noise sample at swing 8 and passed it to the pulse, so the 2 % band
+    held only from swing 10; the twin's gate 4 holds it from swing 5 (docs/laws.md)."""
+    new = run_twin(TwinOptions(seed=5), tmp_path / "new")
+    old = run_twin(TwinOptions(seed=5, params={"kf_gate": 1.5, "rls_forget": 0.95}), tmp_path / "old")
+    assert new.verify_ok and old.verify_ok
+    assert build_setup(TwinOptions(seed=5)).params.kf_gate > 1.5
+    assert old.settle_swing[2.0] is not None and old.settle_swing[2.0] > 5
+    assert new.settle_swing[2.0] is not None and new.settle_swing[2.0] <= 5
+    assert new.mean_abs_error_last10_pct is not None and new.mean_abs_error_last10_pct < 0.62
 
 
 def test_twin_auto_law_keeps_the_papers_law_where_rls_overshoots_more() -> None:

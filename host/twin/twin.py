@@ -106,6 +106,14 @@ def default_law(variant: str) -> str:
 # sqrt(2/3) times the sample's (docs/laws.md, the twin's floor).
 EVENT_NOISE_FACTOR = math.sqrt(2.0 / 3.0)
 KF_Q_OVER_R = 0.5  # the filter's model-error sd per swing, relative to r (docs/laws.md)
+# The gate resets the filter only when an innovation says the model is off:
+# at the core's default 1.5 sd, noise alone crossed it at 20 % of the twin's
+# steady swings and each reset passed the raw noise to the pulse; at 4 sd a
+# Gaussian innovation crosses it at 6e-5 (docs/laws.md, the twin's run).
+KF_GATE = 4.0
+# The twin's plant does not change within a run: RLS forgets more slowly than
+# the core's default 0.95, which fits the noise of the last 20 swings.
+RLS_FORGET = 0.98
 
 
 class TwinError(RuntimeError):
@@ -265,7 +273,8 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
 
     The Kalman filter's measurement sd is the twin's own: the IMU's omega
     noise at an interpolated crossing, in z units (dz/domega = m_hat l_hat^2
-    omega0 for the energy, 1 for omega); its model-error sd is half that.
+    omega0 for the energy, 1 for omega); its model-error sd is half that; its
+    gate KF_GATE; RLS forgets at RLS_FORGET.
     """
     values = dict(LAW_FAMILIES[law])
     p = dataclasses.replace(params, law=int(values["law"]), meas_filter=int(values["meas_filter"]))
@@ -278,7 +287,8 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     omega0 = omega_of_z(p, 1, p.z0)
     dz_domega = p.m_hat * p.l_hat * p.l_hat * omega0 if p.perf == Perf.ENERGY else 1.0
     r_sd = max(dz_domega * EVENT_NOISE_FACTOR * imu.omega_noise_sd, 1e-3)
-    return dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd)
+    p = dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE)
+    return dataclasses.replace(p, rls_forget=RLS_FORGET) if p.law == 1 else p
 
 
 class _Device:
