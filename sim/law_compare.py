@@ -40,6 +40,10 @@ TAIL_FROM = 10  # "from period 10 on"
 BAND_PCT = 2.0
 OMEGA0 = 3.14  # rad/s: the target speed (z0 = 0.5 m_hat l_hat^2 omega0^2)
 KF_Q_OVER_R = 0.5  # the filter's model-error sd relative to its noise sd (the defaults: 0.05 / 0.1)
+# With r the sensor's, the reset gate at 4 sd fires on a model error, not on
+# noise (the core's 1.5 reset at 20 % of the twin's swings); noise-free rows
+# keep the core's defaults (r 0.1, gate 1.5), whose resets speed the start.
+KF_GATE_SENSOR = 4.0
 TRUE_A = {"1Mo-1Me-1Ad": 0.9485, "2Mo-2Me-1Ad": 0.9740, "2Mo-2Me-2Ad": 0.9740}  # simulation.md
 
 
@@ -86,7 +90,8 @@ def run_setting(setting: Setting, noise: float, grid: int, periods: int,
     params = setting.params
     if noise > 0.0:
         r_sd = kf_r_for(noise, params)
-        params = dataclasses.replace(params, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd)
+        params = dataclasses.replace(params, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd,
+                                     kf_gate=KF_GATE_SENSOR)
     spec = SweepSpec(
         params, box_grid(grid), laws=family_laws(setting.family),
         start_errors=(0.3, -0.3) if noise == 0.0 else (0.3,),
@@ -243,7 +248,8 @@ def rig_settings() -> list[tuple[str, dict[str, float]]]:
     """The paper's rig controller, and the new laws with b bounds that hold the rig's b."""
     wide = {"b1_hi": RIG_B_HI}
     r_sd = EVENT_NOISE * 0.05  # z = omega: the rig IMU's 0.05 rad/s at an interpolated crossing
-    kf = {"meas_filter": 1.0, "kf_r_sd": r_sd, "kf_q_sd": KF_Q_OVER_R * r_sd}
+    kf = {"meas_filter": 1.0, "kf_r_sd": r_sd, "kf_q_sd": KF_Q_OVER_R * r_sd,
+          "kf_gate": KF_GATE_SENSOR}
     return [
         ("gradient (paper rig)", {}),
         ("gradient, b <= 1", wide),
