@@ -46,9 +46,20 @@ class _Recording(NativeSih):
         return b"".join(out)
 
 
+RETRIES = [0]  # twin runs started again after a TwinError (printed)
+
+
 def _run(seed: int, params: dict[str, float], out: Path) -> tuple[Any, Run, np.ndarray]:
-    _Recording.truth = []
-    res = twin.run_twin(twin.TwinOptions(seed=seed, params=params), out)
+    for attempt in range(2):  # on a loaded machine the logger's start-up can miss the handshake
+        _Recording.truth = []
+        try:
+            res = twin.run_twin(twin.TwinOptions(seed=seed, params=params), out)
+            break
+        except twin.TwinError as exc:
+            if attempt == 1:
+                raise
+            RETRIES[0] += 1
+            print(f"seed {seed}: {exc}; running it again", file=sys.stderr)
     return res, read_run(res.run), np.array(_Recording.truth)
 
 
@@ -116,14 +127,16 @@ def main(argv: list[str] | None = None) -> int:
                 s["resets"].append(_resets(r))
                 s["verify"].append(res.verify_ok)
             stats[name] = s
-    dw = np.array(stats["new"]["dw"] + stats["old"]["dw"])
-    pairs = np.array(stats["new"]["pairs"] + stats["old"]["pairs"])
+    # The noise from the new tuning's runs only: for the same seed the old runs
+    # draw the same IMU samples at nearly the same crossings.
+    dw = np.array(stats["new"]["dw"])
+    pairs = np.array(stats["new"]["pairs"])
     sd = float(dw.std(ddof=1))
     omega0 = 3.14
     sigma_z = 2.0 * sd / omega0
     model = math.sqrt(2.0 / 3.0) * math.sqrt(0.01**2 + (math.pi / 180.0 / 16.0) ** 2 / 12.0)
     print(f"twin_event_noise_sd: {sd:.5f} rad/s ({len(dw)} rising events, seeds 1-{args.seeds}, "
-          f"old and new tuning; the 2/3 model: {model:.5f})")
+          f"the twin's tuning; the 2/3 model: {model:.5f})")
     print(f"twin_event_noise_mean: {dw.mean():+.5f} rad/s (se {sd / math.sqrt(len(dw)):.5f})")
     print(f"twin_event_noise_lag1_corr: {np.corrcoef(pairs[:, 0], pairs[:, 1])[0, 1]:+.3f} "
           f"({len(pairs)} consecutive pairs)")
@@ -147,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 row.append(f"{name} {sum(v)} of {len(v)}")
         print(f"{what}: " + ", ".join(row))
+    print(f"twin_runs_retried: {RETRIES[0]}")
     return 0
 
 

@@ -63,6 +63,7 @@ from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import RigConfig
 from legswing.sim.reference.params import (
     VARIANT_NAMES,
+    Law,
     Params,
     Perf,
     param_values,
@@ -288,7 +289,7 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     dz_domega = p.m_hat * p.l_hat * p.l_hat * omega0 if p.perf == Perf.ENERGY else 1.0
     r_sd = max(dz_domega * EVENT_NOISE_FACTOR * imu.omega_noise_sd, 1e-3)
     p = dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE)
-    return dataclasses.replace(p, rls_forget=RLS_FORGET) if p.law == 1 else p
+    return dataclasses.replace(p, rls_forget=RLS_FORGET) if p.law == Law.RLS else p
 
 
 class _Device:
