@@ -85,6 +85,7 @@ BOOT_TICKS = 300  # the firmware waits for the ODrive's closed loop before a Sta
 STOP_TAIL_TICKS = 100
 HOST_QUIET_S = 0.3  # serve_host: no host frame for this long ends the lockstep
 HANDSHAKE_TIMEOUT_S = 15.0  # the logger's handshake is over well within this
+LOGGER_HANDSHAKE_S = 10.0  # what the logger waits for the replies (its default: 3 s)
 REPLY_TIMEOUT_S = 5.0
 MAX_SIM_S_PER_SWING = 10.0
 
@@ -499,7 +500,9 @@ def _die_with_parent() -> None:
 def _start_logger(port: str, out: Path, realtime: bool, run_file: Path,
                   udp: str | None = None) -> subprocess.Popen[str]:
     cmd = [sys.executable, "-m", "legswing", "log", "--port", port, "--out", str(out), "--raw",
-           "--status-every", "3600", "--run-file", str(run_file)]
+           "--status-every", "3600", "--run-file", str(run_file),
+           # the twin's device is there for sure: a loaded machine only delays its replies
+           "--handshake-timeout", f"{LOGGER_HANDSHAKE_S:g}"]
     if udp is not None:  # watched the way a logged rig is: `legswing log --udp`
         cmd += ["--udp", udp]
     if not realtime:
