@@ -28,9 +28,9 @@ from legswing.host.record.status import Snapshot
 from legswing.host.run import bulk_rows
 from legswing.host.run.columns import NAMES
 from legswing.host.run.folder import CSV_NAME, RAW_NAME, SIDECAR_NAME, write_json_atomic
-from legswing.host.run.rows import telemetry_rows
+from legswing.host.run.rows import marked_rows, telemetry_rows
 from legswing.host.run.swings import SWINGS_NAME, SwingCsv, SwingTracker, decision_fields
-from legswing.host.run.tickcsv import RawCapture, TickCsv
+from legswing.host.run.tickcsv import RawCapture, TickCsv, format_row
 from legswing.host.wire import bulk
 from legswing.host.wire import codec as P
 from legswing.sim.reference.params import INTEGER_PARAMS, param_mapping
@@ -55,6 +55,22 @@ def _version() -> str:
         return metadata.version("legswing")
     except metadata.PackageNotFoundError:
         return "unknown"
+
+
+_FIELD_ERRORS = (ValueError, OverflowError, TypeError, KeyError, IndexError, ZeroDivisionError)
+_TICK0_US = slice(P.HEADER_SIZE, P.HEADER_SIZE + 4)  # t_us of a frame's first tick
+
+
+class _Batch:
+    """Telemetry frames of one read whose rows are written together."""
+
+    __slots__ = ("frames", "marked", "counted", "clock_next")
+
+    def __init__(self) -> None:
+        self.frames: list[bulk.PlainTelemetry] = []  # plain layout (plain_of for the others)
+        self.marked: dict[int, bytes] = {}  # row in the batch -> its line (entries, decisions)
+        self.counted = 0  # frames[:counted] are counted (frames, sequence gaps)
+        self.clock_next = False  # the next plain frame samples swings.csv's clock
 
 
 def _fields(msg: P.Message) -> dict[str, Any]:
@@ -134,20 +150,30 @@ class Recorder:
             return
         if self.raw is not None:
             self.raw.write(data)
-        plain: list[bulk.PlainTelemetry] = []  # consecutive plain frames, written together
         # A live view or UDP stream listens to every frame: it gets them decoded
         # in full (the bulk path is for recording alone).
         bulk_ok = not self.telemetry_listeners
+        batch = _Batch()
         for msg in self.decoder.feed(data):
             if type(msg) is bulk.PlainTelemetry:
                 if bulk_ok:
-                    plain.append(msg)
+                    if not batch.frames or batch.clock_next:
+                        # swings.csv's clock starts at the run's first tick, plain frame or
+                        # not; sampled where the frames' rows were written one run at a time
+                        self._swing_tracker.clock(int.from_bytes(msg.raw[_TICK0_US], "little"))
+                        batch.clock_next = False
+                    batch.frames.append(msg)
                     continue
                 msg = P.decode_raw_frame(msg.raw)
-            if plain:
-                self._plain_telemetry(plain, host_s)
-                plain = []
             reason = invalid_reason(msg)
+            if bulk_ok and reason is None and type(msg) is P.Telemetry:
+                # its rows join the batch: only the ticks its entries or decisions
+                # write to are formatted here
+                self._batched_telemetry(msg, host_s, batch)
+                continue
+            if batch.frames:
+                self._plain_telemetry(batch, host_s)
+                batch = _Batch()
             if reason is not None:
                 self.invalid_messages += 1
                 self.last_invalid = reason
@@ -159,15 +185,17 @@ class Recorder:
                     self._telemetry(msg, host_s)
                 else:
                     self._reply(msg)
-            except (ValueError, OverflowError, TypeError, KeyError, IndexError,
-                    ZeroDivisionError) as exc:  # a field the checks missed: never fatal
-                self.invalid_messages += 1
-                self.last_invalid = f"{type(msg).__name__}: {type(exc).__name__}: {exc}"
-        if plain:
-            self._plain_telemetry(plain, host_s)
+            except _FIELD_ERRORS as exc:  # a field the checks missed: never fatal
+                self._field_error(msg, exc)
+        if batch.frames:
+            self._plain_telemetry(batch, host_s)
 
-    def _plain_telemetry(self, frames: list[bulk.PlainTelemetry], host_s: float | None) -> None:
-        """What _telemetry does, for frames without command entries or decisions."""
+    def _field_error(self, msg: P.Message, exc: Exception) -> None:
+        self.invalid_messages += 1
+        self.last_invalid = f"{type(msg).__name__}: {type(exc).__name__}: {exc}"
+
+    def _count_frames(self, frames: list[bulk.PlainTelemetry]) -> None:
+        """Frame count and sequence gaps of ``frames``, in order."""
         for msg in frames:
             seq = msg.seq
             if self._last_seq is not None:
@@ -179,9 +207,14 @@ class Recorder:
                     self.dropped += missing
             self._last_seq = seq
         self.telemetry_frames += len(frames)
-        self.csv.write_text(bulk_rows.csv_text(frames, host_s), bulk.TICKS_PER_FRAME * len(frames))
-        # swings.csv's clock starts at the run's first tick, plain frame or not
-        self._swing_tracker.clock(int(frames[0].fields()["ticks"][0]["t_us"]))
+
+    def _plain_telemetry(self, batch: _Batch, host_s: float | None) -> None:
+        """Write a batch's rows (what _telemetry does for frames without entries or decisions)."""
+        frames = batch.frames
+        self._count_frames(frames[batch.counted:])
+        batch.counted = len(frames)
+        self.csv.write_text(bulk_rows.csv_text(frames, host_s, batch.marked),
+                            bulk.TICKS_PER_FRAME * len(frames))
         last = frames[-1].fields()
         st = self.status
         st.frames = self.telemetry_frames
@@ -190,6 +223,46 @@ class Recorder:
         st.errors = int(last["errors"])
         m = 0 if self._variant == 0 else 1
         st.a, st.b = float(last["a"][m]), float(last["b"][m])
+
+    def _batched_telemetry(self, msg: P.Telemetry, host_s: float | None, batch: _Batch) -> None:
+        """_telemetry for a frame with entries or decisions whose rows join ``batch``.
+
+        The same steps in the same order (frames before it counted first), so
+        a field error stops it where it stopped _telemetry; its rows, and the
+        status they set, are written with the batch.
+        """
+        self._count_frames(batch.frames[batch.counted:])
+        batch.clock_next = True  # the next plain frame: where a new run of rows began
+        try:
+            self.telemetry_frames += 1
+            if self._last_seq is not None:
+                missing = (msg.seq - self._last_seq - 1) & 0xFFFFFFFF
+                if missing >= 1 << 31:
+                    self.restarts += 1
+                elif missing:
+                    self.seq_gaps += 1
+                    self.dropped += missing
+            self._last_seq = msg.seq
+            self._track_param_ops(msg)
+            base = bulk.TICKS_PER_FRAME * len(batch.frames)
+            marked = {base + k: format_row(row).encode()
+                      for k, row in marked_rows(msg, host_s).items()}
+            plain = bulk.plain_of(msg)
+            batch.marked.update(marked)
+            batch.frames.append(plain)
+            batch.counted = len(batch.frames)
+            for d in msg.decisions:
+                if d.event != 0 and self._z0:
+                    self.status.last_error_pct = 100.0 * (d.z - self._z0) / self._z0
+            self._swing_rows(msg)
+        except _FIELD_ERRORS as exc:  # a field the checks missed: never fatal
+            batch.counted = len(batch.frames)
+            self._field_error(msg, exc)
+        except OSError:
+            # swings.csv failed: the rows before it reach ticks.csv first, as on the row path
+            if batch.frames:
+                self._plain_telemetry(batch, host_s)
+            raise
 
     def _telemetry(self, msg: P.Telemetry, host_s: float | None) -> None:
         self.telemetry_frames += 1

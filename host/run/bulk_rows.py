@@ -54,11 +54,14 @@ def _tick_index(n: int) -> np.ndarray:
     return np.tile(np.arange(TICKS_PER_FRAME, dtype=np.uint8), n)
 
 
-def csv_text(frames: list[PlainTelemetry], host_s: float | None) -> bytes:
+def csv_text(frames: list[PlainTelemetry], host_s: float | None,
+             marked: dict[int, bytes] | None = None) -> bytes:
     """The frames' ticks.csv rows, five per frame, byte for byte as the row path writes them.
 
     Numbers are formatted by ``legswing._native.format_rows`` (floats exactly
-    as ``repr``); the fixed cells are put around them here.
+    as ``repr``); the fixed cells are put around them here. ``marked``: rows
+    (5 * frame + tick) whose line (no newline) is given, those a command
+    entry or decision writes to; they replace the plain rows there.
     """
     n = len(frames)
     if n == 0:
@@ -81,4 +84,13 @@ def csv_text(frames: list[PlainTelemetry], host_s: float | None) -> bytes:
         pieces[2 * k::per] = rows[k:TICKS_PER_FRAME * n:TICKS_PER_FRAME]
         pieces[2 * k + 1::per] = [joint if k < TICKS_PER_FRAME - 1 else _GAP.encode() + b","] * n
     pieces[per - 1::per] = [s + b"\n" + start for s in snaps[:n]]
+    last = TICKS_PER_FRAME - 1
+    for row, text in (marked or {}).items():
+        # the row's pieces: its cells, then what follows them up to the next row's start
+        i, k = divmod(row, TICKS_PER_FRAME)
+        at = per * i + 2 * k
+        pieces[at] = text[len(start):] + b"\n" + start
+        pieces[at + 1] = b""
+        if k == last:
+            pieces[at + 2] = b""
     return start + b"".join(pieces)[:-len(start) or None]

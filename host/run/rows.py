@@ -16,32 +16,54 @@ _DECISION_FIELDS = ("event_lag", "z", "pred_error", "u_cmd", "u_applied")
 
 def telemetry_rows(msg: P.Telemetry, host_s: float | None) -> list[list[Cell]]:
     """One row per tick of ``msg``, oldest first (see telemetry_columns)."""
-    rows: list[list[Cell]] = []
-    for k, t in enumerate(msg.ticks):
-        row: list[Cell] = [None] * _N
-        row[0] = host_s
-        row[1] = msg.seq
-        row[2] = k
-        row[3] = t.t_us
-        row[4] = t.theta
-        row[5] = t.omega
-        row[6] = t.fresh
-        row[7] = t.hw_faults
-        row[_I["event"]] = 0
-        row[_I["acted"]] = 0
-        row[_I["adapted"]] = 0
-        rows.append(row)
-    n = len(rows)
+    rows = [_tick_row(msg, k, host_s) for k in range(len(msg.ticks))]
+    _fill(msg, dict(enumerate(rows)), len(rows))
+    return rows
+
+
+def marked_rows(msg: P.Telemetry, host_s: float | None) -> dict[int, list[Cell]]:
+    """The rows of ``msg`` a command entry or decision writes to, by tick.
+
+    Each is the row telemetry_rows gives for that tick; every other tick's
+    row is a plain one (the tick record, and the snapshot on the last), which
+    the bulk path formats (legswing.host.run.bulk_rows).
+    """
+    n = len(msg.ticks)
+    ticks = {c.tick for c in msg.cmds if c.tick < n} | {d.tick for d in msg.decisions if d.tick < n}
+    rows = {k: _tick_row(msg, k, host_s) for k in sorted(ticks)}
+    _fill(msg, rows, n)
+    return rows
+
+
+def _tick_row(msg: P.Telemetry, k: int, host_s: float | None) -> list[Cell]:
+    t = msg.ticks[k]
+    row: list[Cell] = [None] * _N
+    row[0] = host_s
+    row[1] = msg.seq
+    row[2] = k
+    row[3] = t.t_us
+    row[4] = t.theta
+    row[5] = t.omega
+    row[6] = t.fresh
+    row[7] = t.hw_faults
+    row[_I["event"]] = 0
+    row[_I["acted"]] = 0
+    row[_I["adapted"]] = 0
+    return row
+
+
+def _fill(msg: P.Telemetry, rows: dict[int, list[Cell]], n: int) -> None:
+    """Put the command entries, the snapshot (row n - 1) and the decisions into ``rows``."""
     for c in msg.cmds:
-        if c.tick < n:
-            row = rows[c.tick]
+        row = rows.get(c.tick) if c.tick < n else None
+        if row is not None:
             row[_I["op"]] = c.op
             row[_I["op_param"]] = c.param_id
             row[_I["op_value"]] = c.value
             row[_I["op_status"]] = c.status
     # The snapshot first, so that a decision on the last tick (the same
     # core Output) is what the row shows if the two ever disagreed.
-    last = rows[-1] if rows else None
+    last = rows.get(n - 1) if n else None
     if last is not None:
         _put_estimates(last, msg.a, msg.b, msg.c)
         last[_I["u_cmd"]] = msg.u_cmd
@@ -60,15 +82,14 @@ def telemetry_rows(msg: P.Telemetry, host_s: float | None) -> list[list[Cell]]:
         last[_I["imu_errors"]] = msg.imu_errors
         last[_I["tx_dropped"]] = msg.tx_dropped
     for d in msg.decisions:
-        if d.tick < n:
-            row = rows[d.tick]
+        row = rows.get(d.tick) if d.tick < n else None
+        if row is not None:
             row[_I["event"]] = d.event
             row[_I["acted"]] = d.acted
             row[_I["adapted"]] = d.adapted
             for name in _DECISION_FIELDS:
                 row[_I[name]] = getattr(d, name)
             _put_estimates(row, d.a, d.b, d.c)
-    return rows
 
 
 def _put_estimates(row: list[Cell], a: list[float], b: list[float], c: list[float]) -> None:

@@ -42,6 +42,12 @@ def format_cell(value: Cell) -> str:
     return str(value)
 
 
+def format_row(row: Sequence[Cell]) -> str:
+    """One CSV line of ``row``, without its newline (format_cell of each cell)."""
+    # format_cell, inlined: this runs for every cell of a frame
+    return ",".join(["" if v is None else repr(v) if isinstance(v, float) else str(v) for v in row])
+
+
 class _SyncedFile:
     """A new file (never an existing one) flushed and fsynced on a schedule.
 
@@ -151,13 +157,9 @@ class TickCsv(_SyncedFile):
         return self.records_on_disk + self._pending_records
 
     def write_rows(self, rows: Iterable[Sequence[Cell]]) -> None:
-        lines = []
-        for row in rows:  # format_cell, inlined: this runs for every cell of a frame
-            lines.append(",".join(["" if v is None else repr(v) if isinstance(v, float) else str(v)
-                                   for v in row]))
+        lines = [format_row(row) for row in rows]
         if lines:
             self._append(("\n".join(lines) + "\n").encode(), len(lines))
-
 
     def write_text(self, text: bytes, rows: int) -> None:
         """``rows`` whole rows already formatted as this file's lines ("\n" after each)."""

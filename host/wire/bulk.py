@@ -80,6 +80,25 @@ class PlainTelemetry:
         return rec
 
 
+def plain_of(msg: Telemetry) -> PlainTelemetry:
+    """``msg``'s ticks and snapshot in the plain layout (no entries, CRC 0).
+
+    For the CSV text of a frame with command entries or decisions: its rows
+    are plain rows but for the ticks those write to
+    (legswing.host.run.rows.marked_rows). Packing the decoded fields gives
+    back the bytes they were read from (the same struct codes).
+    """
+    values: list[int | float] = [PROTOCOL_VERSION, _TELEMETRY_TYPE, msg.seq, msg.t_us]
+    for t in msg.ticks:
+        values += (t.t_us, t.theta, t.omega, t.fresh, t.hw_faults)
+    values += (0, 0, msg.theta_f, msg.omega_f, *msg.a, *msg.b, *msg.c, msg.u_cmd, msg.u_applied,
+               msg.mode, msg.errors, msg.app_flags, msg.motor_state, msg.motor_torque,
+               msg.motor_cmds, msg.loop_max_us, msg.loop_max_total_us, msg.overruns,
+               msg.imu_samples, msg.imu_errors, msg.rx_frames, msg.rx_errors, msg.tx_dropped,
+               msg.rx_dropped, 0)
+    return PlainTelemetry(_PLAIN.pack(*values), msg.seq)
+
+
 class BulkFrameDecoder(FrameDecoder):
     """:class:`FrameDecoder` with COBS in C and a fast path returning :class:`PlainTelemetry`.
 
