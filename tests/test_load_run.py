@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import doctest
+import io
 import shutil
 from pathlib import Path
 
@@ -13,7 +15,13 @@ import legswing
 from legswing.host.cli.main import main
 from legswing.host.run import load as load_module
 from legswing.host.run.read import read_run
-from legswing.host.run.swings import COLUMNS, SWINGS_NAME, bounds_active, swing_rows_from_ticks
+from legswing.host.run.swings import (
+    COLUMNS,
+    SWINGS_NAME,
+    SwingCsv,
+    bounds_active,
+    swing_rows_from_ticks,
+)
 from tests.host_device import NativeDevice, capture, record
 
 
@@ -75,3 +83,21 @@ def test_decode_writes_swings_csv_too(tmp_path: Path, capsys) -> None:
     assert main(["decode", str(raw), "--out", str(tmp_path / "out")]) == 0
     run = Path(capsys.readouterr().out.splitlines()[0].removeprefix("run: "))
     assert len(pd.read_csv(run / SWINGS_NAME)) >= 2
+
+
+def test_swings_csv_rows_are_what_csv_writer_writes(tmp_path: Path) -> None:
+    # the writer joins cells itself when csv.writer would quote none of them
+    rows = [[0.5, -0.0, float("nan"), 7, None, "b1_hi a2_lo", 1e-300],
+            ["a,b", 'say "x"', "two\nlines", "cr\r", 1.5, None, ""]]
+    path = tmp_path / "s.csv"
+    out = SwingCsv(path)
+    for row in rows:
+        out._write(row)
+    out.close()
+    want = io.StringIO()
+    writer = csv.writer(want, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in rows:
+        writer.writerow(["" if c is None else repr(c) if isinstance(c, float) else str(c)
+                         for c in row])
+    assert path.read_bytes() == want.getvalue().encode()

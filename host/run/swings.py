@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import io
 import os
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -136,12 +137,8 @@ def decision_fields(d: Any) -> dict[str, Any]:
     return fields
 
 
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
+# csv.writer (QUOTE_MINIMAL) quotes a cell holding a comma or one of these
+_QUOTED = re.compile(r'["\r\n]')
 
 
 class SwingCsv:
@@ -154,9 +151,17 @@ class SwingCsv:
         self._write(COLUMNS)
 
     def _write(self, cells: Sequence[Any]) -> None:
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow([_cell(c) for c in cells])
-        view = memoryview(buf.getvalue().encode())
+        # None empty, floats as repr (exact), as ticks.csv
+        texts = ["" if c is None else repr(c) if isinstance(c, float) else str(c) for c in cells]
+        line = ",".join(texts)
+        if (len(texts) > 1 and line.count(",") == len(texts) - 1
+                and _QUOTED.search(line) is None):
+            text = line + "\n"  # what csv.writer writes: no cell it would quote
+        else:
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerow(texts)
+            text = buf.getvalue()
+        view = memoryview(text.encode())
         while view:  # a short write (a full disk, a signal) writes the rest or raises
             view = view[os.write(self._fd, view):]
 
