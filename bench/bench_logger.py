@@ -13,9 +13,9 @@ feeds when data stream in), in a fresh interpreter: "old" is ``--old-python`` (a
 interpreter), "new" this one. CPU is the worker's process time over the
 feeding alone; the best of ``--repeat`` rounds, rounds alternate. The two
 ticks.csv cannot be compared across protocol versions (their columns
-differ), so this tree's bulk ticks.csv is checked against what its row
-path (every frame a dataclass, ``telemetry_rows``) writes for the same
-stream: the same bytes. The live logger on a pty: bench/bench_logger_live.py.
+differ), so this tree's bulk ticks.csv and swings.csv are checked against what
+its row path (every frame a dataclass, ``telemetry_rows``) writes for the
+same stream: the same bytes. The live logger on a pty: bench/bench_logger_live.py.
 Run: ``python bench/bench_logger.py --old-python OLD/.venv/bin/python``.
 """
 
@@ -96,7 +96,10 @@ def worker(stream_file: Path, out: Path, row_path: bool = False, chunk: int = CH
     rec.close("bench")
     cpu = time.process_time() - t0
     digest = hashlib.sha256((run / CSV_NAME).read_bytes()).hexdigest()
-    print(json.dumps({"cpu": cpu, "frames": rec.telemetry_frames, "csv": digest}))
+    swings = run / "swings.csv"  # absent in a tree from before swings.csv
+    swings_digest = hashlib.sha256(swings.read_bytes()).hexdigest() if swings.exists() else None
+    print(json.dumps({"cpu": cpu, "frames": rec.telemetry_frames, "csv": digest,
+                      "swings": swings_digest}))
 
 
 def _run_worker(python: str, stream_file: Path, out: Path, row_path: bool = False,
@@ -143,6 +146,8 @@ def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
     line("logger_new_headroom_over_200hz", 1e6 / new_us / RATE_HZ, "x (one core)")
     line("logger_row_path_cpu_per_frame", 1e6 * row_path["cpu"] / row_path["frames"], "us")
     line("logger_ticks_csv_bulk_equals_row_path", int(got["new"]["csv"] == row_path["csv"]), "bool")
+    line("logger_swings_csv_bulk_equals_row_path", int(got["new"]["swings"] == row_path["swings"]),
+         "bool")
 
 
 def main() -> None:

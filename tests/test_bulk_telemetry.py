@@ -9,6 +9,7 @@ bytes and every counter the same.
 
 from __future__ import annotations
 
+import json
 import random
 from pathlib import Path
 
@@ -19,13 +20,16 @@ from hypothesis import strategies as st
 
 from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 from legswing.host.record.recorder import Recorder
-from legswing.host.run.folder import CSV_NAME, create_run_dir
+from legswing.host.run.folder import CSV_NAME, SIDECAR_NAME, create_run_dir
+from legswing.host.run.swings import SWINGS_NAME
 from legswing.host.wire import bulk
 from legswing.host.wire import codec as P
 from tests.host_device import NativeDevice, capture, corrupt
 
 
-def _record(tmp: Path, stream: bytes, *, row_path: bool, host_s: float | None) -> tuple[bytes, dict]:
+def _record(tmp: Path, stream: bytes, *, row_path: bool,
+            host_s: float | None) -> tuple[bytes, dict, bytes, dict]:
+    """ticks.csv, the counters and status, swings.csv, the sidecar without its clocks."""
     run = create_run_dir(tmp / ("rows" if row_path else "bulk"))
     rec = Recorder(run, source="test", host_clock=host_s is not None)
     if row_path:
@@ -38,7 +42,11 @@ def _record(tmp: Path, stream: bytes, *, row_path: bool, host_s: float | None) -
         i += n
     rec.close("test")
     counters = rec.counters()
-    return (run / CSV_NAME).read_bytes(), {**counters, "status": vars(rec.refresh_status())}
+    sidecar = json.loads((run / SIDECAR_NAME).read_text())
+    for key in ("started", "started_unix", "host", "ended"):
+        sidecar.pop(key)
+    return ((run / CSV_NAME).read_bytes(), {**counters, "status": vars(rec.refresh_status())},
+            (run / SWINGS_NAME).read_bytes(), sidecar)
 
 
 def _stream(corruption: float) -> bytes:
@@ -55,10 +63,14 @@ def _stream(corruption: float) -> bytes:
 def test_bulk_path_writes_the_row_paths_bytes(tmp_path: Path, corruption: float,
                                               host_s: float | None) -> None:
     stream = _stream(corruption)
-    bulk_csv, bulk_counters = _record(tmp_path, stream, row_path=False, host_s=host_s)
-    rows_csv, rows_counters = _record(tmp_path, stream, row_path=True, host_s=host_s)
+    bulk_csv, bulk_counters, bulk_swings, bulk_sidecar = _record(tmp_path, stream, row_path=False,
+                                                                 host_s=host_s)
+    rows_csv, rows_counters, rows_swings, rows_sidecar = _record(tmp_path, stream, row_path=True,
+                                                                 host_s=host_s)
     assert bulk_csv == rows_csv
     assert bulk_counters == rows_counters
+    assert bulk_swings == rows_swings and bulk_swings.count(b"\n") > 10
+    assert bulk_sidecar == rows_sidecar and bulk_sidecar["param_snapshots"]
     assert bulk_counters["telemetry_frames"] > 500
 
 
