@@ -64,13 +64,12 @@ _TICK0_US = slice(P.HEADER_SIZE, P.HEADER_SIZE + 4)  # t_us of a frame's first t
 class _Batch:
     """Telemetry frames of one read whose rows are written together."""
 
-    __slots__ = ("frames", "marked", "counted", "clock_next")
+    __slots__ = ("frames", "marked", "counted")
 
     def __init__(self) -> None:
         self.frames: list[bulk.PlainTelemetry] = []  # plain layout (plain_of for the others)
         self.marked: dict[int, bytes] = {}  # row in the batch -> its line (entries, decisions)
         self.counted = 0  # frames[:counted] are counted (frames, sequence gaps)
-        self.clock_next = False  # the next plain frame samples swings.csv's clock
 
 
 def _fields(msg: P.Message) -> dict[str, Any]:
@@ -154,17 +153,20 @@ class Recorder:
         # in full (the bulk path is for recording alone).
         bulk_ok = not self.telemetry_listeners
         batch = _Batch()
+        append = batch.frames.append
+        # swings.csv's clock starts at the run's first tick, plain frame or not: it
+        # reads the first plain frame of a feed and the first after any other message
+        clock_next = True
         for msg in self.decoder.feed(data):
             if type(msg) is bulk.PlainTelemetry:
                 if bulk_ok:
-                    if not batch.frames or batch.clock_next:
-                        # swings.csv's clock starts at the run's first tick, plain frame or
-                        # not; sampled where the frames' rows were written one run at a time
+                    if clock_next:
                         self._swing_tracker.clock(int.from_bytes(msg.raw[_TICK0_US], "little"))
-                        batch.clock_next = False
-                    batch.frames.append(msg)
+                        clock_next = False
+                    append(msg)
                     continue
                 msg = P.decode_raw_frame(msg.raw)
+            clock_next = True
             reason = invalid_reason(msg)
             if bulk_ok and reason is None and type(msg) is P.Telemetry:
                 # its rows join the batch: only the ticks its entries or decisions
@@ -174,6 +176,7 @@ class Recorder:
             if batch.frames:
                 self._plain_telemetry(batch, host_s)
                 batch = _Batch()
+                append = batch.frames.append
             if reason is not None:
                 self.invalid_messages += 1
                 self.last_invalid = reason
@@ -232,7 +235,6 @@ class Recorder:
         status they set, are written with the batch.
         """
         self._count_frames(batch.frames[batch.counted:])
-        batch.clock_next = True  # the next plain frame: where a new run of rows began
         try:
             self.telemetry_frames += 1
             if self._last_seq is not None:
