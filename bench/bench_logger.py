@@ -9,7 +9,8 @@ count and the same set_param/get_all_params commands and replies in it),
 made by that tree's interpreter and written to a file. Each tree then feeds
 its stream to its Recorder in 4 KiB reads (one tty read, what the old loop
 fed per turn; this tree is also measured in 64 KiB batches, what its loop
-feeds when data stream in), in a fresh interpreter: "old" is ``--old-python`` (another checkout's
+feeds when data stream in; the old tree too, for a tree that has the new
+loop), in a fresh interpreter: "old" is ``--old-python`` (another checkout's
 interpreter), "new" this one. CPU is the worker's process time over the
 feeding alone; the best of ``--repeat`` rounds, rounds alternate. The two
 ticks.csv cannot be compared across protocol versions (their columns
@@ -114,7 +115,8 @@ def _run_worker(python: str, stream_file: Path, out: Path, row_path: bool = Fals
 
 
 def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
-    best = {"old": float("inf"), "new": float("inf"), "batch": float("inf")}
+    best = {"old": float("inf"), "new": float("inf"), "batch": float("inf"),
+            "old_batch": float("inf")}
     got: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as tmp:
         pythons = {"old": old_python, "new": sys.executable}
@@ -127,9 +129,11 @@ def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
             for name, python in pythons.items():
                 got[name] = _run_worker(python, streams[name], Path(tmp) / f"{name}{r}")
                 best[name] = min(best[name], got[name]["cpu"])
-            batched = _run_worker(sys.executable, streams["new"], Path(tmp) / f"batch{r}",
-                                  chunk=BATCH)
-            best["batch"] = min(best["batch"], batched["cpu"])
+            for name, python in pythons.items():  # the old tree fed as the new loop feeds
+                batched = _run_worker(python, streams[name], Path(tmp) / f"{name}-batch{r}",
+                                      chunk=BATCH)
+                key = "batch" if name == "new" else "old_batch"
+                best[key] = min(best[key], batched["cpu"])
         row_path = _run_worker(sys.executable, streams["new"], Path(tmp) / "rows", row_path=True)
     counted = got["new"]["frames"]
     old_us = 1e6 * best["old"] / got["old"]["frames"]
@@ -140,8 +144,11 @@ def bench_in_process(n_frames: int, repeat: int, old_python: str) -> None:
     line("logger_new_cpu_per_frame", new_us, "us")
     line("logger_new_over_old", 100.0 * new_us / old_us, "%")
     batch_us = 1e6 * best["batch"] / counted
+    old_batch_us = 1e6 * best["old_batch"] / got["old"]["frames"]
+    line("logger_old_cpu_per_frame_64k_batches", old_batch_us, "us (the old tree fed 64 KiB)")
     line("logger_new_cpu_per_frame_64k_batches", batch_us, "us (the new loop's batches)")
     line("logger_new_64k_batches_over_old", 100.0 * batch_us / old_us, "%")
+    line("logger_new_64k_batches_over_old_64k_batches", 100.0 * batch_us / old_batch_us, "%")
     line("logger_old_headroom_over_200hz", 1e6 / old_us / RATE_HZ, "x (one core)")
     line("logger_new_headroom_over_200hz", 1e6 / new_us / RATE_HZ, "x (one core)")
     line("logger_row_path_cpu_per_frame", 1e6 * row_path["cpu"] / row_path["frames"], "us")
