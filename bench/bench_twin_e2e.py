@@ -6,12 +6,18 @@ another checkout's interpreter (``--old-python``, e.g. the main tree's
 .venv/bin/python before this work); runs alternate old, new so both see the
 same machine load. Prints ``name: value unit`` lines (medians).
 
-    python bench/bench_twin_e2e.py --old-python /path/to/old/.venv/bin/python [--repeats 3]
+``--cold``: each run of this tree also once more with a fresh, empty
+``$XDG_CACHE_HOME`` (nothing legswing cached between runs; matplotlib's font
+cache kept where it was, as the old tree's runs see it), printed as
+``..._new_cold_...``: what the first twin after an install costs.
+
+    python bench/bench_twin_e2e.py --old-python /path/to/old/.venv/bin/python [--repeats 3] [--cold]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import statistics
 import subprocess
@@ -21,16 +27,22 @@ import time
 from pathlib import Path
 
 
-def twin_wall(python: str, swings: int | None, out: Path) -> float:
+def twin_wall(python: str, swings: int | None, out: Path, cache: Path | None = None) -> float:
     cmd = [python, "-m", "legswing", "twin", "--out", str(out)]
     if swings is not None:
         cmd += ["--swings", str(swings)]
     out.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    if cache is not None:  # a fresh cache folder; matplotlib's stays where it was
+        home = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        env.setdefault("MPLCONFIGDIR", str(Path(home) / "matplotlib"))
+        cache.mkdir(parents=True)
+        env["XDG_CACHE_HOME"] = str(cache)
     t0 = time.perf_counter()
     # A job started from a non-interactive shell inherits SIGINT ignored; the
     # old tree stops its logger with SIGINT, so give the runs the default. The
     # working directory is neutral: a checkout there would shadow the package.
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=out,
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=out, env=env,
                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     wall = time.perf_counter() - t0
     if done.returncode != 0 or "verify: passed" not in done.stdout:
@@ -42,18 +54,29 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--old-python", required=True, help="interpreter of the old tree")
     parser.add_argument("--repeats", type=int, default=3, help="runs per path of the default twin")
+    parser.add_argument("--cold", action="store_true",
+                        help="also time this tree with a fresh, empty XDG_CACHE_HOME per run")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
+        caches = 0
         for name, swings, repeats in (("default", None, args.repeats), ("swings200", 200, 1)):
-            old, new = [], []
+            old, new, cold = [], [], []
             for _ in range(repeats):
                 old.append(twin_wall(args.old_python, swings, out / "old"))
                 new.append(twin_wall(sys.executable, swings, out / "new"))
+                if args.cold:
+                    caches += 1
+                    cold.append(twin_wall(sys.executable, swings, out / "cold",
+                                          cache=out / f"cache-{caches}"))
             t_old, t_new = statistics.median(old), statistics.median(new)
             print(f"twin_{name}_old_wall: {t_old:.2f} s")
             print(f"twin_{name}_new_wall: {t_new:.2f} s")
             print(f"twin_{name}_new_over_old: {100 * t_new / t_old:.0f} %")
+            if cold:
+                t_cold = statistics.median(cold)
+                print(f"twin_{name}_new_cold_wall: {t_cold:.2f} s")
+                print(f"twin_{name}_new_cold_over_old: {100 * t_cold / t_old:.0f} %")
 
 
 if __name__ == "__main__":

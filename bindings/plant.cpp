@@ -1,6 +1,7 @@
 // Python binding of the portable plant (firmware/lib/legswing_plant): the
-// deterministic sine, one RK4 step, and the batch runner of the native
-// sweep engine, which loops the firmware's own on_event against the RK4
+// deterministic sine, one RK4 step, one interval of the event-to-event map
+// (the linearisation's box bounds), and the batch runner of the native sweep
+// engine, which loops the firmware's own on_event against the RK4
 // pendulum over a table of runs with the GIL released.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -35,6 +36,12 @@ void check_index(const int32_t* idx, py::ssize_t n, py::ssize_t limit, const cha
   }
 }
 
+int32_t integrator_of(const std::string& integrator) {
+  if (integrator == "taylor") return plant::kIntegratorTaylor;
+  if (integrator == "rk4") return plant::kIntegratorRk4;
+  throw std::invalid_argument("integrator must be 'taylor' or 'rk4'");
+}
+
 // One closed loop per row of the run table:
 //   plants[run_plant[i]] = (I, G, c, k), horizon[run_plant[i]],
 //   params[run_params[i]] (table order), omega0[i],
@@ -56,14 +63,7 @@ py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32
   }
   if (periods < 1) throw std::invalid_argument("periods must be at least 1");
   if (!(step > 0.0)) throw std::invalid_argument("step must be > 0");
-  int32_t method;
-  if (integrator == "taylor") {
-    method = plant::kIntegratorTaylor;
-  } else if (integrator == "rk4") {
-    method = plant::kIntegratorRk4;
-  } else {
-    throw std::invalid_argument("integrator must be 'taylor' or 'rk4'");
-  }
+  const int32_t method = integrator_of(integrator);
   check_index(run_plant.data(), n, plants.shape(0), "run_plant");
   check_index(run_params.data(), n, params.shape(0), "run_params");
   check_index(run_noise.data(), n, noise.shape(0), "run_noise");
@@ -123,6 +123,25 @@ py::dict run_event_batch(F64 plants, F64 horizon, F64 params, I32 run_plant, I32
   d["pulses"] = pulses;
   d["abs_torque"] = abs_torque;
   return d;
+}
+
+// One interval of the event-to-event map (sim/linearize.py's interval_map):
+// returns (omega, t) at the closing crossing, or raises if the pendulum
+// stopped (no crossing within a horizon).
+py::tuple plant_interval(double inertia, double gravity_moment, double damping, double stiffness,
+                         double omega0, double torque, double t_s, int32_t crossings, double step,
+                         double horizon, const std::string& integrator) {
+  const plant::IntervalConfig config = {integrator_of(integrator), step, horizon, omega0,
+                                        torque, t_s, crossings};
+  const plant::IntervalResult r =
+      plant::run_interval({inertia, gravity_moment, damping, stiffness}, config);
+  if (!r.valid) {
+    throw std::invalid_argument(
+        "plant_interval: need inertia > 0, step > 0, finite horizon > 0, finite omega0 != 0, "
+        "finite torque, finite t_s >= 0, 1 <= crossings <= 64, at most 1e7 steps per piece");
+  }
+  if (!r.arrived) throw std::runtime_error("no bottom crossing within the horizon: the pendulum stopped");
+  return py::make_tuple(r.omega, r.t);
 }
 
 F64 map_unary(F64 x, double (*f)(double)) {
@@ -193,6 +212,11 @@ void bind_plant(py::module_& m) {
     const plant::PlantState y = plant::taylor_eval(s, h);
     return py::make_tuple(y.theta, y.omega);
   });
+  m.def("plant_interval", &plant_interval, py::arg("inertia"), py::arg("gravity_moment"),
+        py::arg("damping"), py::arg("stiffness"), py::arg("omega0"), py::arg("torque"),
+        py::arg("t_s"), py::arg("crossings"), py::arg("step"), py::arg("horizon"),
+        py::arg("integrator") = "taylor",
+        "one interval of the event-to-event map: (omega, t) at the closing bottom crossing");
   m.def("run_event_batch", &run_event_batch, py::arg("plants"), py::arg("horizon"),
         py::arg("params"), py::arg("run_plant"), py::arg("run_params"), py::arg("omega0"),
         py::arg("noise"), py::arg("run_noise"), py::arg("periods"), py::arg("step"), py::arg("integrator") = "taylor");

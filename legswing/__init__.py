@@ -14,18 +14,21 @@ One import package. Its rooms, each with one job:
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
-
-try:
-    __version__ = version("legswing")
-except PackageNotFoundError:  # imported from a checkout that was never installed
-    __version__ = "0+unknown"
 
 __all__ = ["__version__", "load_run"]
 
 
 def __getattr__(name: str) -> Any:
+    # importlib.metadata (~30 ms) only when the version is asked for, not by
+    # every command's start-up
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("legswing")
+        except PackageNotFoundError:  # imported from a checkout that was never installed
+            return "0+unknown"
     # pandas is imported only by whoever loads a run, not by every command
     if name == "load_run":
         from legswing.host.run.load import load_run

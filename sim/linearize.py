@@ -8,10 +8,18 @@ for t_s, coast to the event that ends the interval and measure z there.
   2Mo model 2:   rising crossing -> falling crossing, first half swing
   2Mo model 3:   falling crossing -> rising crossing, second half swing
 
-U0 solves F(z0, U0) = z0 (a steady oscillation at z0) by Brent's method; then
-central finite differences give
+U0 solves F(z0, U0) = z0 (a steady oscillation at z0); then central finite
+differences give
 
   a = dF/dz(z0, U0),   b = dF/dU(z0, U0)                   (eq. 7)
+
+Two engines compute F. ``native`` (default): one call into
+``legswing._native.plant_interval``, the portable C++ plant of
+firmware/lib/legswing_plant (order-18 Taylor steps, Newton crossing
+refinement, libm-free sine), with U0 found by :func:`find_root` (Illinois
+false position) -- no SciPy, so the twin does not import it. ``scipy``: the
+reference, solve_ivp (DOP853, rtol 1e-10) and Brent's method.
+tests/test_sim_linearize.py checks that both give the same box bounds.
 
 z is computed by the reference controller's own ``performance()`` (the
 firmware's formula), so the linearisation and the controller agree on which
@@ -23,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +56,13 @@ MODEL_NAMES = ("1", "2", "3")  # paper's model numbers
 _START = {0: 1, 1: 1, 2: -1}  # direction of the event that opens each model
 _CROSSINGS = {0: 2, 1: 1, 2: 1}  # crossings until the event that closes it
 
+ENGINES = ("native", "scipy")
+# The native engine's integrator and step (s): the 0.1 s pulse in NATIVE_STEP_S
+# steps, the free swing likewise (tests/test_sim_linearize.py: the box bounds
+# agree with the SciPy reference's to its tolerance).
+NATIVE_INTEGRATOR = "taylor"
+NATIVE_STEP_S = 0.1
+
 
 def omega_of_z(params: Params, direction: int, z: float) -> float:
     """Inverse of ``performance``: the signed bottom speed that gives z (rad/s)."""
@@ -69,10 +85,20 @@ def interval_map(
     u: float,
     rtol: float = RTOL,
     atol: float = ATOL,
+    engine: str = "native",
 ) -> float:
-    """F(z, U): z at the event that closes ``model``'s interval (index 0..2)."""
+    """F(z, U): z at the event that closes ``model``'s interval (index 0..2).
+
+    ``rtol``/``atol`` are the SciPy engine's tolerances (the native one has a
+    fixed step, NATIVE_STEP_S).
+    """
     direction = _START[model]
     omega = omega_of_z(params, direction, z)
+    if engine == "native":
+        return performance(params, -direction if _CROSSINGS[model] % 2 else direction,
+                           _native_omega(plant, omega, u, params.t_s, _CROSSINGS[model]))
+    if engine != "scipy":
+        raise ValueError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
     t, theta = 0.0, 0.0
     expect = -direction
     remaining = _CROSSINGS[model]
@@ -92,12 +118,66 @@ def interval_map(
             raise RuntimeError("no bottom crossing within the horizon: the pendulum stopped")
 
 
-def steady_torque(plant: Pendulum, params: Params, model: int, z0: float | None = None) -> float:
+def _native_omega(plant: Pendulum, omega: float, u: float, t_s: float, crossings: int) -> float:
+    """The signed speed at the ``crossings``-th bottom crossing, by the C++ plant."""
+    from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
+    w, _t = _native.plant_interval(plant.inertia, plant.gravity_moment, plant.damping, plant.stiffness,
+                                   omega, u, t_s, crossings, NATIVE_STEP_S, horizon_s(plant),
+                                   NATIVE_INTEGRATOR)
+    return float(w)
+
+
+def find_root(f: Callable[[float], float], a: float, b: float, xtol: float, rtol: float = 0.0,
+              f_a: float | None = None, f_b: float | None = None, max_iter: int = 100) -> float:
+    """A root of f in [a, b] (f(a), f(b) of opposite signs) to xtol + rtol |x|.
+
+    Illinois false position: secant steps between the bracket's ends, the end
+    kept twice in a row has its f halved, so the bracket closes from both
+    sides. Exact for a linear f in one step; F is nearly linear in U, so U0
+    takes a few evaluations. Deterministic: the same f gives the same bits.
+    """
+    fa = f(a) if f_a is None else f_a
+    fb = f(b) if f_b is None else f_b
+    if fa == 0.0:
+        return a
+    if fb == 0.0:
+        return b
+    if (fa < 0.0) == (fb < 0.0):
+        raise ValueError("find_root: f(a) and f(b) must differ in sign")
+    side = 0  # which end was kept last: -1 a, +1 b
+    x_prev = math.nan
+    for _ in range(max_iter):
+        x = b - fb * (b - a) / (fb - fa)
+        if not (min(a, b) < x < max(a, b)):  # rounding at the end of the search
+            x = 0.5 * (a + b)
+        fx = f(x)
+        tol = xtol + rtol * abs(x)
+        if fx == 0.0 or abs(x - x_prev) <= tol:
+            return x
+        x_prev = x
+        if (fx < 0.0) == (fb < 0.0):  # x replaces b; a is kept
+            b, fb = x, fx
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:  # x replaces a; b is kept
+            a, fa = x, fx
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        if abs(b - a) <= tol:
+            return a if abs(fa) < abs(fb) else b
+    raise RuntimeError("find_root: no convergence")
+
+
+def steady_torque(plant: Pendulum, params: Params, model: int, z0: float | None = None,
+                  engine: str = "native") -> float:
     """U0 with F(z0, U0) = z0: the torque of a steady oscillation (N*m)."""
     z0 = params.z0 if z0 is None else z0
 
     def residual(u: float) -> float:
-        return interval_map(plant, params, model, z0, u) - z0
+        return interval_map(plant, params, model, z0, u, engine=engine) - z0
 
     sign = 1.0 if _START[model] > 0 else -1.0
     r0 = residual(0.0)
@@ -110,8 +190,10 @@ def steady_torque(plant: Pendulum, params: Params, model: int, z0: float | None 
         hi = lo + step
         r_hi = residual(hi)
         if (r_lo < 0.0) != (r_hi < 0.0) or r_hi == 0.0:
+            if engine == "native":
+                return find_root(residual, lo, hi, xtol=1e-14, rtol=1e-13, f_a=r_lo, f_b=r_hi)
             a, b = (lo, hi) if lo < hi else (hi, lo)
-            from scipy.optimize import brentq  # here only: the twin imports this module
+            from scipy.optimize import brentq  # the reference engine only
 
             return float(brentq(residual, a, b, xtol=1e-14, rtol=1e-13))
         lo, r_lo = hi, r_hi
@@ -137,15 +219,20 @@ def linearize_model(
     u_ref: float | None = None,
     rel_step_z: float = 1e-3,
     step_u: float = 1e-3,
+    engine: str = "native",
 ) -> Linear:
     """Central finite differences at (z0, U0); U0 solved unless ``u_ref`` is given."""
     z0 = params.z0
-    u0 = steady_torque(plant, params, model) if u_ref is None else u_ref
+    u0 = steady_torque(plant, params, model, engine=engine) if u_ref is None else u_ref
+
+    def f(z: float, u: float) -> float:
+        return interval_map(plant, params, model, z, u, engine=engine)
+
     hz = rel_step_z * z0
-    a = (interval_map(plant, params, model, z0 + hz, u0) - interval_map(plant, params, model, z0 - hz, u0)) / (2.0 * hz)
-    b = (interval_map(plant, params, model, z0, u0 + step_u) - interval_map(plant, params, model, z0, u0 - step_u)) / (2.0 * step_u)
+    a = (f(z0 + hz, u0) - f(z0 - hz, u0)) / (2.0 * hz)
+    b = (f(z0, u0 + step_u) - f(z0, u0 - step_u)) / (2.0 * step_u)
     nominal_u = params.u0 if _START[model] > 0 else -params.u0
-    offset = interval_map(plant, params, model, z0, nominal_u) - z0
+    offset = f(z0, nominal_u) - z0
     return Linear(model, u0, a, b, offset)
 
 
@@ -200,6 +287,7 @@ def box_bounds(
     length: float = 1.0,
     n: int = 3,
     energy_mass: str = "model",
+    engine: str = "native",
 ) -> BoxResult:
     """a and b of each model over an n x n grid of the (m, c) box."""
     points = []
@@ -209,7 +297,7 @@ def box_bounds(
             c = c_range[0] + (c_range[1] - c_range[0]) * j / (n - 1)
             plant = Pendulum.point_mass(m, c, length)
             p = energy_params(params, energy_mass, m)
-            points.append((m, c, tuple(linearize_model(plant, p, k) for k in range(3))))
+            points.append((m, c, tuple(linearize_model(plant, p, k, engine=engine) for k in range(3))))
     a_bounds = tuple(
         (min(pt[2][k].a for pt in points), max(pt[2][k].a for pt in points)) for k in range(3)
     )
@@ -247,19 +335,23 @@ def with_bounds(params: Params, box: BoxResult, offsets: bool = False) -> Params
     return dataclasses.replace(params, **updates)
 
 
-def t_s_for_b(plant: Pendulum, params: Params, target_b: float, model: int = 0) -> float:
+def t_s_for_b(plant: Pendulum, params: Params, target_b: float, model: int = 0,
+              engine: str = "native") -> float:
     """The pulse duration at which the nominal model's b equals ``target_b`` (s)."""
 
     def residual(t_s: float) -> float:
         p = dataclasses.replace(params, t_s=t_s)
-        return linearize_model(plant, p, model, u_ref=0.0).b - target_b
+        return linearize_model(plant, p, model, u_ref=0.0, engine=engine).b - target_b
 
-    from scipy.optimize import brentq  # here only: the twin imports this module
+    if engine == "native":
+        return find_root(residual, 1e-3, 0.5, xtol=1e-9)
+    from scipy.optimize import brentq  # the reference engine only
 
     return float(brentq(residual, 1e-3, 0.5, xtol=1e-9))
 
 
-def linearize_report(params: Params, energy_mass: str = "model", box_n: int = 3) -> dict[str, object]:
+def linearize_report(params: Params, energy_mass: str = "model", box_n: int = 3,
+                     engine: str = "native") -> dict[str, object]:
     """What ``legswing sim linearize`` prints: nominal constants and box bounds.
 
     Models follow Sec. 3.5: "1Mo" is model 1; "2Mo" is model 2 (first half
@@ -268,11 +360,11 @@ def linearize_report(params: Params, energy_mass: str = "model", box_n: int = 3)
     """
     nominal = Pendulum.point_mass(PAPER_NOMINAL["m"], PAPER_NOMINAL["c"], PAPER_NOMINAL["length"])
     p_nom = energy_params(params, energy_mass, PAPER_NOMINAL["m"])
-    lin = [linearize_model(nominal, p_nom, k) for k in range(3)]
-    box = box_bounds(params, n=box_n, energy_mass=energy_mass)
+    lin = [linearize_model(nominal, p_nom, k, engine=engine) for k in range(3)]
+    box = box_bounds(params, n=box_n, energy_mass=energy_mass, engine=engine)
     true_plant = Pendulum.point_mass(PAPER_TRUE["m"], PAPER_TRUE["c"], PAPER_TRUE["length"])
     p_true = energy_params(params, energy_mass, PAPER_TRUE["m"])
-    true_lin = [linearize_model(true_plant, p_true, k) for k in range(3)]
+    true_lin = [linearize_model(true_plant, p_true, k, engine=engine) for k in range(3)]
 
     def entry(k: int) -> dict[str, object]:
         return {
@@ -293,6 +385,7 @@ def linearize_report(params: Params, energy_mass: str = "model", box_n: int = 3)
         "U0": lin[0].u0,
         "t_s": params.t_s,
         "energy_mass": energy_mass,
+        "engine": engine,
         "models": {"1Mo": entry(0), "2Mo": two},
         "box": {"m": list(PAPER_BOX["m"]), "c": list(PAPER_BOX["c"]), "grid": box_n},
         "true_plant": {
@@ -302,6 +395,6 @@ def linearize_report(params: Params, energy_mass: str = "model", box_n: int = 3)
             "2Mo": {"a": true_lin[1].a, "b": true_lin[1].b, "U0": true_lin[1].u0, "offset": true_lin[1].offset,
                     "a3": true_lin[2].a, "b3": true_lin[2].b, "U03": true_lin[2].u0},
         },
-        "t_s_for_paper_b": t_s_for_b(nominal, p_nom, PAPER_CONSTANTS["1Mo"]["b"]),  # type: ignore[index]
+        "t_s_for_paper_b": t_s_for_b(nominal, p_nom, PAPER_CONSTANTS["1Mo"]["b"], engine=engine),  # type: ignore[index]
         "paper": PAPER_CONSTANTS,
     }

@@ -82,12 +82,38 @@ def test_a_bug_is_one_line_too(monkeypatch, capsys) -> None:
 
     parser = cli_main.build_parser()
     args = parser.parse_args(["verify", "x"])
-    monkeypatch.setattr(cli_main, "build_parser", lambda: parser)
+    monkeypatch.setattr(cli_main, "build_parser", lambda only=None: parser)
     monkeypatch.setattr(parser, "parse_args", lambda argv=None: args)
     args.func = boom
     assert cli_main.main(["verify", "x"]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "internal error: ZeroDivisionError: on purpose" in err
+
+
+def test_each_command_builds_from_its_own_module_alone() -> None:
+    # main() imports only the module of the command given (cli/main.py's
+    # _OWNERS): the table must name every command, each with its module.
+    import argparse
+    import importlib
+
+    from legswing.host.cli import main as cli_main
+
+    def choices(parser: argparse.ArgumentParser) -> set[str]:
+        return set(parser._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
+
+    assert choices(cli_main.build_parser()) == set(cli_main._OWNERS)
+    for module in cli_main._COMMANDS:
+        sub = argparse.ArgumentParser().add_subparsers()
+        importlib.import_module(module).register(sub)
+        assert set(sub.choices) == {c for c, m in cli_main._OWNERS.items() if m == module}, module
+    assert choices(cli_main.build_parser("log")) == {"log", "decode"}
+    assert cli_main._command_of(["--version"]) is None and cli_main._command_of([]) is None
+    assert cli_main._command_of(["log", "--port", "x"]) == "log"
+    # the logger the twin starts does not import the twin (nor numpy through it)
+    code = ("import sys; from legswing.host.cli import main; main.build_parser('log'); "
+            "print('legswing.host.twin.twin' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"
 
 
 def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[int, str, str, float]:

@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import subprocess
+import sys
 
 import pytest
 
+from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 from legswing.sim.linearize import (
+    box_bounds,
     energy_params,
+    find_root,
+    horizon_s,
     interval_map,
     linearize_model,
     steady_torque,
@@ -76,3 +83,126 @@ def test_energy_mass_changes_b_by_the_mass_ratio() -> None:
     b_model = linearize_model(frictionless, p, 0).b
     b_plant = linearize_model(frictionless, energy_params(p, "plant", 1.889), 0).b
     assert b_plant / b_model == pytest.approx(1.889, rel=1e-6)
+
+
+def test_native_box_bounds_agree_with_the_scipy_reference() -> None:
+    # The native engine (C++ plant, fixed 0.1 s Taylor steps, find_root) and
+    # the reference (solve_ivp rtol 1e-10, Brent). Tolerance 1e-8: measured
+    # max difference 1.95e-9 in the a, b, c bounds and 5.6e-9 N*m in U0, the
+    # reference's own tolerance (see the next test).
+    p = default_params()
+    native = box_bounds(p, engine="native")
+    ref = box_bounds(p, engine="scipy")
+    for k in range(3):
+        assert native.a_bounds[k] == pytest.approx(ref.a_bounds[k], abs=1e-8, rel=0)
+        assert native.b_bounds[k] == pytest.approx(ref.b_bounds[k], abs=1e-8, rel=0)
+        assert native.offset_bounds(p.c_scale)[k] == pytest.approx(ref.offset_bounds(p.c_scale)[k],
+                                                                   abs=1e-8, rel=0)
+    for (m, c, lin), (m_ref, c_ref, lin_ref) in zip(native.points, ref.points):
+        assert (m, c) == (m_ref, c_ref)
+        for a, b in zip(lin, lin_ref):
+            assert a.u0 == pytest.approx(b.u0, abs=2e-8, rel=0)
+    # the bounds the paper's Sec. 4.1 box gives (docs/simulation.md, table 1)
+    assert native.a_bounds[0] == pytest.approx((0.7940, 1.0), abs=5e-5)
+    assert native.b_bounds[0] == pytest.approx((0.0957, 0.3089), abs=5e-5)
+
+
+@pytest.mark.parametrize("model", [0, 1, 2])
+def test_native_interval_map_is_the_tight_reference(model: int) -> None:
+    # Against solve_ivp at rtol 1e-13: measured max |dz| 4.9e-13 J over the
+    # box corners and torques -0.5, 0, 0.5 N*m; at the default rtol 1e-10 the
+    # reference itself is off by up to 7.5e-10.
+    p = default_params()
+    for m, c in ((1.0, 0.0), (3.0, 0.2), (1.889, 0.0889)):
+        plant = Pendulum.point_mass(m, c)
+        for u in (-0.5, 0.0, 0.5):
+            native = interval_map(plant, p, model, p.z0, u, engine="native")
+            ref = interval_map(plant, p, model, p.z0, u, rtol=1e-13, atol=1e-15, engine="scipy")
+            assert native == pytest.approx(ref, abs=5e-12, rel=0)
+
+
+def test_plant_interval_closes_on_the_right_crossing() -> None:
+    # Free frictionless swing from omega0 = 3.14: back at the bottom with the
+    # same speed, after half a period (falling) and a full one (rising);
+    # start CW (omega0 < 0) mirrors it.
+    w1, t1 = _native.plant_interval(1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 1, 0.1, 60.0)
+    w2, t2 = _native.plant_interval(1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 2, 0.1, 60.0)
+    w3, t3 = _native.plant_interval(1.0, 9.81, 0.0, 0.0, -3.14, 0.0, 0.1, 1, 0.1, 60.0)
+    period = t2
+    assert w1 == pytest.approx(-3.14, abs=1e-12) and w2 == pytest.approx(3.14, abs=1e-12)
+    assert w3 == pytest.approx(3.14, abs=1e-12) and t3 == pytest.approx(t1, abs=1e-12)
+    assert t1 == pytest.approx(0.5 * period, abs=1e-12)
+    # a pulse with the motion adds energy; against it removes
+    push, _ = _native.plant_interval(1.0, 9.81, 0.0, 0.0, 3.14, 0.5, 0.1, 2, 0.1, 60.0)
+    pull, _ = _native.plant_interval(1.0, 9.81, 0.0, 0.0, 3.14, -0.5, 0.1, 2, 0.1, 60.0)
+    assert pull < 3.14 < push
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        (0.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 1, 0.1, 60.0, "taylor"),  # inertia 0
+        (1.0, 9.81, 0.0, 0.0, 0.0, 0.0, 0.1, 1, 0.1, 60.0, "taylor"),  # omega0 0
+        (1.0, 9.81, 0.0, 0.0, math.nan, 0.0, 0.1, 1, 0.1, 60.0, "taylor"),
+        (1.0, 9.81, 0.0, 0.0, 3.14, math.inf, 0.1, 1, 0.1, 60.0, "taylor"),
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, -0.1, 1, 0.1, 60.0, "taylor"),  # t_s < 0
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 0, 0.1, 60.0, "taylor"),  # no crossing asked
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 65, 0.1, 60.0, "taylor"),
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 1, 0.0, 60.0, "taylor"),  # step 0
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 1, 1e-9, 60.0, "taylor"),  # > 1e7 steps
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 1, 0.1, math.inf, "taylor"),
+        (1.0, 9.81, 0.0, 0.0, 3.14, 0.0, 0.1, 1, 0.1, 60.0, "euler"),
+    ],
+)
+def test_plant_interval_rejects_bad_input(args: tuple) -> None:  # type: ignore[type-arg]
+    with pytest.raises(ValueError):
+        _native.plant_interval(*args)
+
+
+def test_plant_interval_reports_a_stopped_pendulum() -> None:
+    # Overdamped (c = 100): the pendulum creeps back and never crosses.
+    with pytest.raises(RuntimeError, match="stopped"):
+        _native.plant_interval(1.0, 9.81, 100.0, 0.0, 3.14, 0.0, 0.1, 1, 0.1, 5.0)
+    plant = Pendulum.point_mass(1.0, 100.0)
+    with pytest.raises(RuntimeError, match="stopped"):
+        interval_map(plant, default_params(), 0, default_params().z0, 0.0, engine="native")
+    assert horizon_s(plant) > 0.0
+
+
+def test_find_root() -> None:
+    calls: list[float] = []
+
+    def linear(x: float) -> float:
+        calls.append(x)
+        return 0.25 * x - 0.1
+
+    assert find_root(linear, -1.0, 2.0, xtol=1e-14) == pytest.approx(0.4, abs=1e-14)
+    assert len(calls) <= 5  # exact in one false-position step, then the stop test
+    cubic = find_root(lambda x: x**3 - 2.0, 0.0, 2.0, xtol=1e-14)
+    assert cubic == pytest.approx(2.0 ** (1.0 / 3.0), abs=1e-13)
+    # deterministic: the same bits every time
+    assert find_root(lambda x: x**3 - 2.0, 0.0, 2.0, xtol=1e-14) == cubic
+    assert find_root(lambda x: x, 0.0, 1.0, xtol=1e-14) == 0.0
+    with pytest.raises(ValueError, match="sign"):
+        find_root(lambda x: x * x + 1.0, -1.0, 1.0, xtol=1e-14)
+
+
+def test_native_steady_torque_and_t_s_match_the_reference() -> None:
+    p = default_params()
+    for model in range(3):
+        assert steady_torque(TRUE, p, model) == pytest.approx(
+            steady_torque(TRUE, p, model, engine="scipy"), abs=1e-8, rel=0)
+    assert t_s_for_b(NOMINAL, p, 0.1546) == pytest.approx(
+        t_s_for_b(NOMINAL, p, 0.1546, engine="scipy"), abs=1e-8)
+    with pytest.raises(ValueError, match="engine"):
+        interval_map(TRUE, p, 0, p.z0, 0.0, engine="euler")
+
+
+def test_the_twin_setup_does_not_import_scipy() -> None:
+    # The twin takes its box bounds from the native engine: no SciPy (~0.4 s
+    # of imports) on its start-up path.
+    code = ("import sys; from legswing.host.twin.twin import TwinOptions, build_setup; "
+            "p = build_setup(TwinOptions()).params; "
+            "print(round(p.a1_lo, 4), sorted(m for m in sys.modules if m.split('.')[0] == 'scipy'))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "0.794 []"  # the box's a1 lower bound, and no SciPy

@@ -27,7 +27,6 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from legswing import __version__
 from legswing.host.errors import UserError
 from legswing.host.run.folder import RunFolderError
 
@@ -43,18 +42,65 @@ _COMMANDS: tuple[str, ...] = (
     "legswing.host.cli.analysis",
     "legswing.host.cli.check",
 )
+# The subcommands each of them registers (tests/test_errors.py checks this
+# against the modules): main() imports only the module of the command given,
+# so `legswing log`, which the twin starts and waits for, does not import
+# the twin and numpy to build its parser (0.12 s of CPU).
+_OWNERS: dict[str, str] = {
+    "twin": "legswing.host.cli.twin",
+    "replay": "legswing.host.cli.replay",
+    "sim": "legswing.host.cli.sim",
+    "log": "legswing.host.cli.log",
+    "decode": "legswing.host.cli.log",
+    "params": "legswing.host.cli.params",
+    "config": "legswing.host.cli.params",
+    "start": "legswing.host.cli.params",
+    "stop": "legswing.host.cli.params",
+    "estop": "legswing.host.cli.params",
+    "clear": "legswing.host.cli.params",
+    "plot": "legswing.host.cli.analysis",
+    "verify": "legswing.host.cli.analysis",
+    "check": "legswing.host.cli.check",
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+class _Version(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: str = argparse.SUPPRESS, help: str = "show the version and exit") -> None:
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        import legswing
+
+        print(f"legswing {legswing.__version__}")  # stdout, as argparse's own version action
+        parser.exit()
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line; ``only``: just that subcommand's module (see _OWNERS)."""
     parser = argparse.ArgumentParser(
         prog="legswing",
         description="Event-based, intermittent, discrete adaptive control of an artificial leg.",
     )
-    parser.add_argument("--version", action="version", version=f"legswing {__version__}")
+    parser.add_argument("--version", action=_Version)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in _COMMANDS:
+    for name in (_OWNERS[only],) if only in _OWNERS else _COMMANDS:
         importlib.import_module(name).register(subparsers)
     return parser
+
+
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names: its first word that is not an option, if that is all."""
+    for word in argv:
+        if word == "--":
+            return None
+        if not word.startswith("-"):
+            return word
+        if word in ("-h", "--help", "--version"):
+            return None  # the top level's own: help lists every command
+    return None
 
 
 _OS_FIXES = {
@@ -82,7 +128,7 @@ def _say(command: str, text: str) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(_command_of(sys.argv[1:] if argv is None else argv))
     args = parser.parse_args(argv)
     command = args.command + (f" {args.action}" if getattr(args, "action", None) else "")
     try:

@@ -30,6 +30,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     lin = sub.add_parser("linearize", help="U0, a, b of each model and their bounds over the box")
     lin.add_argument("--json", action="store_true", help="print JSON instead of a table")
     lin.add_argument("--box-grid", type=int, default=3, help="grid points per box axis (default 3)")
+    lin.add_argument("--engine", choices=("native", "scipy"), default="native",
+                     help="the C++ plant (default) or the SciPy reference (solve_ivp, Brent)")
     _common(lin, periods=False)
     lin.set_defaults(func=_linearize)
 
@@ -54,7 +56,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                     help="N plants drawn uniformly from the box instead of the grid")
     sw.add_argument("--mc-seed", type=int, default=1, help="seed of the Monte Carlo draw (default 1)")
     sw.add_argument("--engine", choices=("native", "scipy"), default="native",
-                    help="native C++ engine (default) or the SciPy reference loop")
+                    help="native C++ engine (default) or the SciPy reference loop; "
+                         "--bounds box/box-c are computed on the same engine")
     sw.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on a Dask scheduler (tcp://HOST:PORT), or 'local' for a loopback "
@@ -139,7 +142,7 @@ def _linearize(args: argparse.Namespace) -> int:
 
     if args.box_grid < 2:
         raise UserError("--box-grid must be at least 2")
-    report = linearize_report(_params(args), args.energy_mass, args.box_grid)
+    report = linearize_report(_params(args), args.energy_mass, args.box_grid, args.engine)
     if args.json:
         print(json.dumps(report, indent=1))
     else:
@@ -253,7 +256,7 @@ def _sweep(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     params = _params(args)
     if args.bounds in ("box", "box-c"):
-        box = box_bounds(params, energy_mass=args.energy_mass)
+        box = box_bounds(params, energy_mass=args.energy_mass, engine=args.engine)
         params = with_bounds(params, box, offsets=args.bounds == "box-c")
     plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
     spec = SweepSpec(params, plants, laws=laws, start_errors=starts, seeds=tuple(range(args.seeds)),

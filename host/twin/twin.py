@@ -65,7 +65,6 @@ from legswing.sim.reference.params import (
     VARIANT_NAMES,
     Params,
     Perf,
-    param_values,
     params_from_mapping,
     params_from_values,
     validate,
@@ -231,33 +230,11 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
 
 
 def _box_bounded(p: Params) -> Params:
-    """``with_bounds(p, box_bounds(p), offsets=True)``, kept on disk between runs.
+    """``p`` with the a, b and c bounds of the paper's box (sim/linearize.py).
 
-    The box takes ~1200 SciPy integrations (1.2 s here), the same for the same
-    parameters and code: the first twin pays it, later ones read the bounds
-    back (exact: JSON floats are written with repr). The key covers the
-    parameters and the source of the modules that compute the bounds.
+    On the native engine (the C++ plant): ~5 ms, so no cache between runs.
     """
-    import hashlib
-
-    from legswing.sim import linearize, pendulum
-
-    digest = hashlib.sha256(repr(param_values(p)).encode())
-    for module in (linearize, pendulum):
-        digest.update(Path(module.__file__ or "").read_bytes())
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    path = Path(base) / "legswing" / "box-bounds" / f"{digest.hexdigest()[:32]}.json"
-    with contextlib.suppress(OSError, ValueError, TypeError):
-        return dataclasses.replace(p, **json.loads(path.read_text()))
-    q = with_bounds(p, box_bounds(p), offsets=True)
-    changed = {f.name: getattr(q, f.name) for f in dataclasses.fields(q)
-               if getattr(q, f.name) != getattr(p, f.name)}
-    with contextlib.suppress(OSError):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(changed))
-        tmp.replace(path)
-    return q
+    return with_bounds(p, box_bounds(p, engine="native"), offsets=True)
 
 
 def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:

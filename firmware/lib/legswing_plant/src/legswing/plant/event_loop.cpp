@@ -62,6 +62,61 @@ int64_t steps_for(double length, double step) {
 
 }  // namespace
 
+IntervalResult run_interval(const Pendulum& plant, const IntervalConfig& config) {
+  IntervalResult result = {false, false, 0.0, 0.0, 0};
+  const bool integrator_ok =
+      config.integrator == kIntegratorTaylor || config.integrator == kIntegratorRk4;
+  // Written as positive comparisons so that NaN fails them.
+  const bool finite_speed = config.omega0 > -1e300 && config.omega0 < 1e300;
+  const bool finite_torque = config.torque > -1e300 && config.torque < 1e300;
+  if (!integrator_ok || !(plant.inertia > 0.0) || !(config.step > 0.0) ||
+      !(config.horizon > 0.0 && config.horizon < 1e300) || !finite_speed ||
+      config.omega0 == 0.0 || !finite_torque || !(config.t_s >= 0.0 && config.t_s < 1e300) ||
+      config.crossings < 1 || config.crossings > kMaxIntervalCrossings) {
+    return result;
+  }
+  // Bounded work: at most kMaxIntervalSteps steps per piece.
+  if (!(config.horizon / config.step <= kMaxIntervalSteps) ||
+      !(config.t_s / config.step <= kMaxIntervalSteps)) {
+    return result;
+  }
+  result.valid = true;
+  double t = 0.0;
+  PlantState x = {0.0, config.omega0};
+  int8_t expect = config.omega0 > 0.0 ? -1 : 1;
+  int32_t remaining = config.crossings;
+  const double pulse_end = config.t_s;
+  // Each piece ends at a crossing, at the pulse's end (once) or stops the
+  // run: at most crossings + 1 pieces.
+  for (int32_t piece = 0; piece <= config.crossings; ++piece) {
+    Segment seg;
+    if (t < pulse_end) {
+      const double length = pulse_end - t;
+      const int64_t n = steps_for(length, config.step);
+      seg = integrate(plant, config.integrator, config.torque, t, x, expect, n,
+                      length / static_cast<double>(n), pulse_end, &result.steps);
+    } else {
+      const int64_t n = steps_for(config.horizon, config.step);
+      seg = integrate(plant, config.integrator, 0.0, t, x, expect, n, config.step,
+                      t + config.horizon, &result.steps);
+      if (!seg.crossed) return result;
+    }
+    t = seg.t;
+    x = seg.x;
+    if (seg.crossed) {
+      --remaining;
+      if (remaining == 0) {
+        result.arrived = true;
+        result.t = t;
+        result.omega = x.omega;
+        return result;
+      }
+      expect = static_cast<int8_t>(-expect);
+    }
+  }
+  return result;
+}
+
 EventRunResult run_event_loop(const Pendulum& plant, const Params& params,
                               const EventRunConfig& config, double* error_pct) {
   EventRunResult result = {0, 0, false, 0, 0, 0.0};

@@ -42,6 +42,35 @@ struct EventRunResult {
   double abs_torque;  ///< sum of |U applied| over those pulses (N*m): the torque used
 };
 
+// One interval of the event-to-event map F(z, U) (sim/linearize.py): start
+// at theta = 0 with the signed bottom speed omega0, apply the constant
+// torque for t_s, coast, and stop at the `crossings`-th bottom crossing
+// after the start (crossings alternate in direction, the first one opposite
+// to omega0). The same integrators, pulse cut and crossing refinement as
+// run_event_loop.
+constexpr int32_t kMaxIntervalCrossings = 64;
+constexpr double kMaxIntervalSteps = 1e7;  ///< per piece: horizon / step and t_s / step
+
+struct IntervalConfig {
+  int32_t integrator;  ///< Integrator
+  double step;         ///< step (s), > 0; the pulse uses t_s / ceil(t_s / step)
+  double horizon;      ///< no crossing this long after the last one: stopped (s), > 0
+  double omega0;       ///< signed bottom speed at the start (rad/s), != 0
+  double torque;       ///< constant torque over the pulse (N*m)
+  double t_s;          ///< pulse duration (s), >= 0
+  int32_t crossings;   ///< 1..kMaxIntervalCrossings
+};
+
+struct IntervalResult {
+  bool valid;      ///< the configuration passed validation
+  bool arrived;    ///< the closing crossing was reached (false: the pendulum stopped)
+  double t;        ///< time of the closing crossing (s)
+  double omega;    ///< signed speed there (rad/s)
+  int64_t steps;   ///< integrator steps (crossing refinements not counted)
+};
+
+IntervalResult run_interval(const Pendulum& plant, const IntervalConfig& config);
+
 // Run one closed loop; error_pct[k] = 100 (z_k - z0) / z0 at rising event k
 // (k = 0 is the start), for k < result.rising. error_pct needs periods + 1
 // entries.
