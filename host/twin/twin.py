@@ -601,6 +601,7 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                 _progress(progress, f"  interrupted at swing {dev.rising_events}: stopping")
                 dev.realtime = False
             if not interrupted:  # after Ctrl-C the simulated trial just ends: be quick
+                plotter.warm()  # matplotlib's import beside the stop, the logger's drain and the read
                 dev.command(port, P.Stop())
                 dev.free_run(STOP_TAIL_TICKS)
             _, logged = _stop_logger(logger, finished=not interrupted)
@@ -666,7 +667,8 @@ def _summarise(run: Path, dev: _Device, plotter: _Plotter, full: bool = True) ->
 
 class _Plotter:
     """Fig. 7-8 drawn by a forked process, forked before the pty opens (so it
-    holds none of its ends); given the run folder at the end, it reads the run
+    holds none of its ends); told when the tick loop ends, it imports
+    matplotlib while the logger stops; given the run folder, it reads the run
     and draws while verify runs here, on the other core. Waits are on the
     pipe (no polling). Without fork it draws in-process."""
 
@@ -685,6 +687,11 @@ class _Plotter:
         self._child.start()
         send.close()
         child_end.close()
+
+    def warm(self) -> None:
+        """Let the child import matplotlib now (the tick loop is over: a core is free)."""
+        if self._child is not None:
+            self._to_child.send(_WARM)
 
     def draw(self, run: Path) -> Callable[[], list[Path]]:
         """Start drawing ``run``; the returned call waits for the PNG paths."""
@@ -722,14 +729,23 @@ class _Plotter:
             self._child = None
 
 
+_WARM = "\0warm"  # the plotting child's order to import matplotlib (never a path)
+
+
 def _plot_child(orders: Any, results: Any) -> None:
     try:
-        run = Path(orders.recv())
+        order = orders.recv()
+        if order == _WARM:
+            # matplotlib only after the trial's tick loop: imported beside it,
+            # it slowed the tick loop and the logger more than it saved (2
+            # cores, measured); after it, it overlaps the stop and the read.
+            import legswing.host.analysis.plot  # noqa: F401
+
+            order = orders.recv()
+        run = Path(order)
     except EOFError:  # the trial failed: nothing to draw
         return
     try:
-        # matplotlib only now: imported beside the trial it slowed the tick
-        # loop and the logger more than it saved (2 cores, measured).
         from legswing.host.analysis.plot import plot_runs
 
         results.send(("ok", [str(p) for p in plot_runs([run])]))
