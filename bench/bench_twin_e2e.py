@@ -4,7 +4,9 @@ Each run is a fresh `python -m legswing twin` (start-up, logger, verify and
 plots included, as a user waits for it), timed from outside. The old path is
 another checkout's interpreter (``--old-python``, e.g. the main tree's
 .venv/bin/python before this work); runs alternate old, new so both see the
-same machine load. Prints ``name: value unit`` lines (medians).
+same machine load. Prints ``name: value unit`` lines (medians): the wall
+time, and the CPU time of the run's whole process tree (twin, logger,
+plotting child: user + system), which other work on the machine changes less.
 
 ``--cold``: each run of this tree also once more with a fresh, empty
 ``$XDG_CACHE_HOME`` (nothing legswing cached between runs; matplotlib's font
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import signal
 import statistics
 import subprocess
@@ -27,7 +30,14 @@ import time
 from pathlib import Path
 
 
-def twin_wall(python: str, swings: int | None, out: Path, cache: Path | None = None) -> float:
+def children_cpu() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def twin_run(python: str, swings: int | None, out: Path,
+              cache: Path | None = None) -> tuple[float, float]:
+    """(wall, CPU) seconds of one twin run."""
     cmd = [python, "-m", "legswing", "twin", "--out", str(out)]
     if swings is not None:
         cmd += ["--swings", str(swings)]
@@ -38,6 +48,7 @@ def twin_wall(python: str, swings: int | None, out: Path, cache: Path | None = N
         env.setdefault("MPLCONFIGDIR", str(Path(home) / "matplotlib"))
         cache.mkdir(parents=True)
         env["XDG_CACHE_HOME"] = str(cache)
+    cpu0 = children_cpu()
     t0 = time.perf_counter()
     # A job started from a non-interactive shell inherits SIGINT ignored; the
     # old tree stops its logger with SIGINT, so give the runs the default. The
@@ -45,9 +56,10 @@ def twin_wall(python: str, swings: int | None, out: Path, cache: Path | None = N
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=out, env=env,
                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     wall = time.perf_counter() - t0
+    cpu = children_cpu() - cpu0
     if done.returncode != 0 or "verify: passed" not in done.stdout:
         raise SystemExit(f"{python}: twin failed: {done.stderr.strip() or done.stdout.strip()}")
-    return wall
+    return wall, cpu
 
 
 def main() -> None:
@@ -63,20 +75,22 @@ def main() -> None:
         for name, swings, repeats in (("default", None, args.repeats), ("swings200", 200, 1)):
             old, new, cold = [], [], []
             for _ in range(repeats):
-                old.append(twin_wall(args.old_python, swings, out / "old"))
-                new.append(twin_wall(sys.executable, swings, out / "new"))
+                old.append(twin_run(args.old_python, swings, out / "old"))
+                new.append(twin_run(sys.executable, swings, out / "new"))
                 if args.cold:
                     caches += 1
-                    cold.append(twin_wall(sys.executable, swings, out / "cold",
+                    cold.append(twin_run(sys.executable, swings, out / "cold",
                                           cache=out / f"cache-{caches}"))
-            t_old, t_new = statistics.median(old), statistics.median(new)
-            print(f"twin_{name}_old_wall: {t_old:.2f} s")
-            print(f"twin_{name}_new_wall: {t_new:.2f} s")
-            print(f"twin_{name}_new_over_old: {100 * t_new / t_old:.0f} %")
-            if cold:
-                t_cold = statistics.median(cold)
-                print(f"twin_{name}_new_cold_wall: {t_cold:.2f} s")
-                print(f"twin_{name}_new_cold_over_old: {100 * t_cold / t_old:.0f} %")
+            for k, what in ((0, "wall"), (1, "cpu")):
+                t_old = statistics.median(r[k] for r in old)
+                t_new = statistics.median(r[k] for r in new)
+                print(f"twin_{name}_old_{what}: {t_old:.2f} s")
+                print(f"twin_{name}_new_{what}: {t_new:.2f} s")
+                print(f"twin_{name}_new_over_old_{what}: {100 * t_new / t_old:.0f} %")
+                if cold:
+                    t_cold = statistics.median(r[k] for r in cold)
+                    print(f"twin_{name}_new_cold_{what}: {t_cold:.2f} s")
+                    print(f"twin_{name}_new_cold_over_old_{what}: {100 * t_cold / t_old:.0f} %")
 
 
 if __name__ == "__main__":
