@@ -576,7 +576,13 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                     raise TwinError(f"legswing log exited: {logger.communicate()[1].strip()}")
                 raise TwinError("the logger sent nothing within 15 s")
             dev.step(first)
-            dev.serve_handshake(run_file.exists, HANDSHAKE_TIMEOUT_S)
+            try:
+                dev.serve_handshake(run_file.exists, HANDSHAKE_TIMEOUT_S)
+            except TwinError:
+                if logger.poll() is not None:  # say why, not only that it did not end
+                    raise TwinError(f"legswing log exited during its handshake: "
+                                    f"{logger.communicate()[1].strip()}") from None
+                raise
             dev.free_run(BOOT_TICKS)
             _set_params(dev, port, setup.params)
             reply = dev.command(port, P.Start())
