@@ -66,7 +66,6 @@ from legswing.sim.reference.params import (
     Law,
     Params,
     Perf,
-    param_values,
     params_from_mapping,
     params_from_values,
     validate,
@@ -241,33 +240,11 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
 
 
 def _box_bounded(p: Params) -> Params:
-    """``with_bounds(p, box_bounds(p), offsets=True)``, kept on disk between runs.
+    """``p`` with the a, b and c bounds of the paper's box (sim/linearize.py).
 
-    The box takes ~1200 SciPy integrations (1.2 s here), the same for the same
-    parameters and code: the first twin pays it, later ones read the bounds
-    back (exact: JSON floats are written with repr). The key covers the
-    parameters and the source of the modules that compute the bounds.
+    On the native engine (the C++ plant): ~5 ms, so no cache between runs.
     """
-    import hashlib
-
-    from legswing.sim import linearize, pendulum
-
-    digest = hashlib.sha256(repr(param_values(p)).encode())
-    for module in (linearize, pendulum):
-        digest.update(Path(module.__file__ or "").read_bytes())
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    path = Path(base) / "legswing" / "box-bounds" / f"{digest.hexdigest()[:32]}.json"
-    with contextlib.suppress(OSError, ValueError, TypeError):
-        return dataclasses.replace(p, **json.loads(path.read_text()))
-    q = with_bounds(p, box_bounds(p), offsets=True)
-    changed = {f.name: getattr(q, f.name) for f in dataclasses.fields(q)
-               if getattr(q, f.name) != getattr(p, f.name)}
-    with contextlib.suppress(OSError):
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(changed))
-        tmp.replace(path)
-    return q
+    return with_bounds(p, box_bounds(p, engine="native"), offsets=True)
 
 
 def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
@@ -613,7 +590,13 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                     raise TwinError(f"legswing log exited: {logger.communicate()[1].strip()}")
                 raise TwinError("the logger sent nothing within 15 s")
             dev.step(first)
-            dev.serve_handshake(run_file.exists, HANDSHAKE_TIMEOUT_S)
+            try:
+                dev.serve_handshake(run_file.exists, HANDSHAKE_TIMEOUT_S)
+            except TwinError:
+                if logger.poll() is not None:  # say why, not only that it did not end
+                    raise TwinError(f"legswing log exited during its handshake: "
+                                    f"{logger.communicate()[1].strip()}") from None
+                raise
             dev.free_run(BOOT_TICKS)
             _set_params(dev, port, setup.params)
             reply = dev.command(port, P.Start())
@@ -638,6 +621,7 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                 _progress(progress, f"  interrupted at swing {dev.rising_events}: stopping")
                 dev.realtime = False
             if not interrupted:  # after Ctrl-C the simulated trial just ends: be quick
+                plotter.warm()  # matplotlib's import beside the stop, the logger's drain and the read
                 dev.command(port, P.Stop())
                 dev.free_run(STOP_TAIL_TICKS)
             _, logged = _stop_logger(logger, finished=not interrupted)
@@ -703,7 +687,8 @@ def _summarise(run: Path, dev: _Device, plotter: _Plotter, full: bool = True) ->
 
 class _Plotter:
     """Fig. 7-8 drawn by a forked process, forked before the pty opens (so it
-    holds none of its ends); given the run folder at the end, it reads the run
+    holds none of its ends); told when the tick loop ends, it imports
+    matplotlib while the logger stops; given the run folder, it reads the run
     and draws while verify runs here, on the other core. Waits are on the
     pipe (no polling). Without fork it draws in-process."""
 
@@ -722,6 +707,11 @@ class _Plotter:
         self._child.start()
         send.close()
         child_end.close()
+
+    def warm(self) -> None:
+        """Let the child import matplotlib now (the tick loop is over: a core is free)."""
+        if self._child is not None:
+            self._to_child.send(_WARM)
 
     def draw(self, run: Path) -> Callable[[], list[Path]]:
         """Start drawing ``run``; the returned call waits for the PNG paths."""
@@ -759,14 +749,23 @@ class _Plotter:
             self._child = None
 
 
+_WARM = "\0warm"  # the plotting child's order to import matplotlib (never a path)
+
+
 def _plot_child(orders: Any, results: Any) -> None:
     try:
-        run = Path(orders.recv())
+        order = orders.recv()
+        if order == _WARM:
+            # matplotlib only after the trial's tick loop: imported beside it,
+            # it slowed the tick loop and the logger more than it saved (2
+            # cores, measured); after it, it overlaps the stop and the read.
+            import legswing.host.analysis.plot  # noqa: F401
+
+            order = orders.recv()
+        run = Path(order)
     except EOFError:  # the trial failed: nothing to draw
         return
     try:
-        # matplotlib only now: imported beside the trial it slowed the tick
-        # loop and the logger more than it saved (2 cores, measured).
         from legswing.host.analysis.plot import plot_runs
 
         results.send(("ok", [str(p) for p in plot_runs([run])]))
