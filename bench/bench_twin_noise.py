@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from legswing.host.analysis.swings import filter_resets
 from legswing.host.run.read import Run, read_run
 from legswing.host.twin import twin
 from legswing.host.twin.backends import NativeSih
@@ -84,25 +85,6 @@ def _events(r: Run, truth: np.ndarray) -> np.ndarray:
     return np.array(rows)
 
 
-def _resets(r: Run, from_swing: int = 5) -> tuple[int, int]:
-    """Filter resets among rising events from ``from_swing`` on: the pulse acted on the raw dz.
-
-    The deadbeat pulse dU = -(a dz_est + c s) / b gives back the dz it used.
-    """
-    p = r.sidecar["params"]
-    ev = r.array("event")
-    cols = {n: r.array(n) for n in ("z", "u_cmd", "a1", "b1", "c1")}
-    n = hits = 0
-    for k, i in enumerate(np.flatnonzero(ev == 1)):
-        if k + 1 < from_swing:
-            continue
-        dz = cols["z"][i] - p["z0"]
-        dz_est = -(cols["b1"][i] * (cols["u_cmd"][i] - p["u0"]) + cols["c1"][i] * p["c_scale"]) / cols["a1"][i]
-        n += 1
-        hits += abs(dz_est - dz) < 1e-9
-    return hits, n
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20, help="seeds 1..N (default 20)")
@@ -124,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
                 s["last10"].append(res.mean_abs_error_last10_pct)
                 settle = res.settle_swing[2.0]
                 s["late"].append(settle is None or settle > 5)
-                s["resets"].append(_resets(r))
+                s["resets"].append(filter_resets(r, from_swing=5))
                 s["verify"].append(res.verify_ok)
             stats[name] = s
     # The noise from the new tuning's runs only: for the same seed the old runs

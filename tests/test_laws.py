@@ -16,6 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from legswing import _native
+from legswing.host.analysis.swings import filter_resets
+from legswing.host.run.read import read_run
 from legswing.host.twin.twin import TwinOptions, build_setup, default_law, run_twin
 from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import Params, ParamStatus, param_values, validate
@@ -137,16 +139,25 @@ def test_twin_default_law_holds_the_band_sooner_than_the_papers(tmp_path: Path) 
 
 
 def test_twin_filter_gate_no_longer_resets_on_noise(tmp_path: Path) -> None:
-    """Seed 5: with the core's gate 1.5 (and forgetting 0.95) the filter reset on
-    a 3-sigma noise sample at swing 8 and passed it to the pulse, so the 2 % band
-    held only from swing 10; the twin's gate 4 holds it from swing 5 (docs/laws.md)."""
-    new = run_twin(TwinOptions(seed=5), tmp_path / "new")
-    old = run_twin(TwinOptions(seed=5, params={"kf_gate": 1.5, "rls_forget": 0.95}), tmp_path / "old")
-    assert new.verify_ok and old.verify_ok
-    assert build_setup(TwinOptions(seed=5)).params.kf_gate > 1.5
-    assert old.settle_swing[2.0] is not None and old.settle_swing[2.0] > 5
-    assert new.settle_swing[2.0] is not None and new.settle_swing[2.0] <= 5
-    assert new.mean_abs_error_last10_pct is not None and new.mean_abs_error_last10_pct < 0.62
+    """With the core's gate 1.5 (and forgetting 0.95) noise alone crossed the
+    filter's gate at about one swing in five, and each reset passed a raw sample
+    to the pulse (seed 5 then held the 2 % band only from swing 10); the twin's
+    gate 4 lets noise through the filter (docs/laws.md). Counted over three
+    seeds, not one run's band: a single realisation moves with the last digit
+    of the bounds."""
+    assert build_setup(TwinOptions(seed=1)).params.kf_gate > 1.5
+    counts = {"new": [0, 0], "old": [0, 0]}
+    for seed in (1, 2, 3):
+        for name, params in (("new", {}), ("old", {"kf_gate": 1.5, "rls_forget": 0.95})):
+            res = run_twin(TwinOptions(seed=seed, params=params), tmp_path / f"{name}{seed}")
+            assert res.verify_ok
+            hits, n = filter_resets(read_run(res.run), from_swing=5)
+            counts[name][0] += hits
+            counts[name][1] += n
+    (new_hits, new_n), (old_hits, old_n) = counts["new"], counts["old"]
+    assert new_n == old_n >= 45
+    assert old_hits >= 4  # about one in five of 48
+    assert new_hits <= 1
 
 
 def test_twin_auto_law_keeps_the_papers_law_where_rls_overshoots_more() -> None:

@@ -125,3 +125,25 @@ def _describe(run: Run) -> tuple[str, str]:
         pass
     source = str(run.sidecar.get("source", "?"))
     return (f"logged ({source})", "seed n/a (hardware), noise n/a")
+
+
+def filter_resets(run: Run, from_swing: int = 1) -> tuple[int, int]:
+    """(pulses that acted on the raw measurement, rising events) from ``from_swing`` on.
+
+    With the Kalman filter on (``meas_filter`` = 1) a pulse uses the filtered
+    dz unless the innovation gate reset it to the raw one. The 1Mo deadbeat
+    pulse dU = -(a dz + c s) / b gives back the dz it used, so a pulse whose
+    dz equals the measured one (to 1e-9) was a reset.
+    """
+    p = run.sidecar["params"]
+    ev = run.array("event")
+    z, u, a1, b1, c1 = (run.array(n) for n in ("z", "u_cmd", "a1", "b1", "c1"))
+    n = hits = 0
+    for k, i in enumerate(np.flatnonzero(ev == 1)):
+        if k + 1 < from_swing:
+            continue
+        dz = z[i] - p["z0"]
+        dz_used = -(b1[i] * (u[i] - p["u0"]) + c1[i] * p["c_scale"]) / a1[i]
+        n += 1
+        hits += bool(abs(dz_used - dz) < 1e-9)
+    return hits, n
