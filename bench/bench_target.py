@@ -182,6 +182,8 @@ LAW_CASES = (
     ("gradient_kf", {"law": 0, "meas_filter": 1}),
     ("rls", {"law": 1, "meas_filter": 0}),
     ("rls_kf", {"law": 1, "meas_filter": 1}),
+    ("rls_proj", {"law": 1, "meas_filter": 0, "rls_proj": 1}),  # projection in P's metric
+    ("rls_kf_proj", {"law": 1, "meas_filter": 1, "rls_proj": 1}),
 )
 
 

@@ -12,13 +12,19 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from legswing import _native
 from legswing.host.twin.twin import TwinOptions, build_setup, default_law, run_twin
+from legswing.sim.law_compare import KF_GATE_SENSOR, KF_Q_OVER_R, TAIL_FROM, kf_r_for
+from legswing.sim.law_compare import settings as law_settings
+from legswing.sim.reference import adaptive
 from legswing.sim.reference.adaptive import AdaptState, adapt_reset, on_event
 from legswing.sim.reference.params import Params, ParamStatus, param_values, validate
+from legswing.sim.sweep_grid import Plants, SweepSpec, family_laws
+from legswing.sim.sweep_run import run_sweep_spec
 from legswing.sim.synthetic import swinging_stream
 from tests.core_drive import reference_events
 from tests.test_equivalence import valid_params
@@ -51,6 +57,7 @@ def test_validation_of_the_new_rows() -> None:
         "kf_r_sd": (0.0, ParamStatus.RANGE),
         "kf_q_sd": (-1e-3, ParamStatus.RANGE),
         "kf_gate": (0.0, ParamStatus.RANGE),
+        "rls_proj": (2, ParamStatus.BAD_ENUM),
     }
     for name, (value, status) in cases.items():
         p = dataclasses.replace(Params(), **{name: value})
@@ -118,9 +125,11 @@ def test_rls_covariance_stays_bounded_while_the_loop_holds_still() -> None:
 def test_laws_bit_exact_on_the_cortex_m7_under_qemu() -> None:
     """Each law and filter, tick level, on the Cortex-M7 build: the reference's bits."""
     stream = swinging_stream(6000, seed=7, amplitude=1.1, period_s=0.8, noise=0.01)
-    for law, meas_filter, variant in ((1, 0, 0), (1, 1, 1), (0, 1, 2), (1, 1, 2)):
-        p = dataclasses.replace(Params(), variant=variant, law=law, meas_filter=meas_filter, **BOX)
-        out = assert_three_agree(p, stream, f"law {law} filter {meas_filter} variant {variant}")
+    for law, meas_filter, variant, proj in ((1, 0, 0, 0), (1, 1, 1, 0), (0, 1, 2, 0), (1, 1, 2, 0),
+                                            (1, 0, 0, 1), (1, 1, 1, 1), (1, 0, 2, 1)):
+        p = dataclasses.replace(Params(), variant=variant, law=law, meas_filter=meas_filter,
+                                rls_proj=proj, **BOX)
+        out = assert_three_agree(p, stream, f"law {law} filter {meas_filter} variant {variant} proj {proj}")
         assert (out["adapted"] != 0).sum() > 5  # the law ran, not just the start
 
 
@@ -180,3 +189,65 @@ def test_a_non_finite_step_is_a_numeric_fault_for_the_new_laws() -> None:
         assert (list(s.a), list(s.b), list(s.c)) == before
         native = _native.event_sequence(param_values(p), [1, 1], [1.3 * p.z0, math.inf])
         assert native[1][-1] is True and native[1][0] is False
+
+
+def test_rls_projection_moves_the_others_by_their_regression_on_a_clipped_estimate() -> None:
+    """a above its bound: b and c move by P_ia / P_aa times a's clip (the posterior mean given a)."""
+    cov = [4.0, 1.0, -2.0, 1.0, 2.0, 0.5, -2.0, 0.5, 3.0]
+    bd = (0.79, 1.0, 0.09, 0.31, -1.0, 0.1)
+    w = [1.2, 0.2, -0.5]
+    adaptive._rls_project(cov, 1.0, bd, w)
+    assert w == [1.0, 0.2 + (1.0 / 4.0) * -0.2, -0.5 + (-2.0 / 4.0) * -0.2]
+    assert cov == [4.0, 1.0, -2.0, 1.0, 2.0, 0.5, -2.0, 0.5, 3.0]  # the stored P is unchanged
+    # Then b below its bound: with a fixed, c moves by its regression on b given a.
+    w = [1.2, 0.1, -0.5]
+    adaptive._rls_project(cov, 1.0, bd, w)
+    b_cond, cb_cond = 2.0 - 1.0 * 1.0 / 4.0, 0.5 - (-2.0) * 1.0 / 4.0
+    c_after_a = -0.5 + (-2.0 / 4.0) * -0.2
+    assert w[:2] == [1.0, 0.09]
+    assert w[2] == c_after_a + (cb_cond / b_cond) * (0.09 - (0.1 + (1.0 / 4.0) * -0.2))
+    # 2Ad's model 3 stores b3 = -b2: its bounds apply to the model's b, the sign to the store.
+    w = [0.9, -0.05, 0.0]
+    adaptive._rls_project(cov, -1.0, bd, w)
+    assert w[1] == -0.09 and w[0] == 0.9 + (1.0 / 2.0) * (-0.09 + 0.05)
+
+
+def test_rls_projection_bit_exact_where_it_clips(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Event sequences whose RLS steps leave the bounds: C++ and reference agree bit for bit."""
+    moved = []
+    original = adaptive._rls_project
+
+    def spy(cov: list[float], sign: float, bd: tuple, w: list[float]) -> None:
+        before = list(w)
+        original(cov, sign, bd, w)
+        moved.append(w[2] != min(max(before[2], bd[4]), bd[5]))  # c moved by a clip of a or b
+
+    monkeypatch.setattr(adaptive, "_rls_project", spy)
+    for variant in (0, 1, 2):
+        p = dataclasses.replace(Params(), variant=variant, law=1, rls_proj=1, **BOX)
+        for seed in range(10):
+            rng = np.random.default_rng(seed)
+            directions = [1 if (variant == 0 or k % 2 == 0) else -1 for k in range(60)]
+            zs = (p.z0 * (1.0 + rng.normal(0.0, 0.3, 60))).tolist()
+            native = _native.event_sequence(param_values(p), directions, zs)
+            ref = reference_events(p, directions, zs)
+            assert [_bits(tuple(r)) for r in native] == [_bits(r) for r in ref]
+    assert sum(moved) > 50, (sum(moved), len(moved))
+
+
+def test_rls_proj_leaves_the_corner_of_its_bounds_under_noise() -> None:
+    """docs/laws.md, the 2Mo-2Me-1Ad patch: its worst runs at sigma = 0.05 stick at the
+    corner of the bounds with each estimate clipped alone (rls_proj = 0: 10.4 % and
+    12.8 % RMS) and stay near the floor (3.1 %) with the projection in P's metric."""
+    base = next(s.params for s in law_settings() if s.family == "rls")
+    r_sd = kf_r_for(0.05, base)
+    base = dataclasses.replace(base, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE_SENSOR)
+    for family, m, c in (("rls", 1.6, 0.04), ("rls-kf", 1.6, 0.02)):
+        law = next(lw for lw in family_laws(family) if lw.name.startswith("2Mo-2Me-1Ad"))
+        rms = {}
+        for proj in (0, 1):
+            spec = SweepSpec(dataclasses.replace(base, rls_proj=proj), Plants(np.array([m]), np.array([c])),
+                             laws=(law,), seeds=(4,), noise_sd=0.05, periods=30)
+            tail = run_sweep_spec(spec, "native", workers=1).error_pct[0, TAIL_FROM:]
+            rms[proj] = math.sqrt(float(np.mean(tail * tail)))
+        assert rms[0] > 8.0 and rms[1] < 4.0, (family, rms)

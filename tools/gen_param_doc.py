@@ -49,6 +49,7 @@ WHY = {
     "kf_r_sd": "the sensor's sd in z units; r^2 >= 1e-6 keeps the filter's divisor P- + r^2 away from 0",
     "kf_q_sd": "the model error per swing in z units; 0 = trust the model fully",
     "kf_gate": "in innovation sds; large = never reset",
+    "rls_proj": "a flag: 0 each estimate clipped alone, 1 in P's metric (laws.md)",
 }
 
 

@@ -16,6 +16,7 @@ from legswing.sim.reference.params import (
     Law,
     MeasFilter,
     Params,
+    RlsProj,
     Variant,
 )
 
@@ -137,6 +138,45 @@ def _rls_update(p: Params, cov: list[float], phi: list[float], n: int, e: float,
     return True
 
 
+# Law 1's projection: the pivot below which an estimate is clipped alone (adaptive.cpp).
+COV_PIVOT_MIN = 1e-12
+
+
+def _rls_project(cov: list[float], sign: float,
+                 bd: tuple[float, float, float, float, float, float], w: list[float]) -> None:
+    """Affine: onto the bounds in P's metric, a then b, then each clipped alone (adaptive.cpp).
+
+    A clipped estimate moves the others by their regression on it (the RLS
+    posterior's mean given that value) on a local copy of P.
+    """
+    a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = bd
+    # Columns a and b of P; b's becomes its conditional one once a is fixed.
+    col = [[cov[i * RLS_N] for i in range(RLS_N)], [cov[i * RLS_N + 1] for i in range(RLS_N)]]
+    fixed = [False, False, False]
+    for j in range(2):
+        sj = 1.0 if j == 0 else sign
+        lo = a_lo if j == 0 else b_lo
+        hi = a_hi if j == 0 else b_hi
+        x = sj * clamp(sj * w[j], lo, hi)
+        if x == w[j]:
+            continue
+        fixed[j] = True
+        d = x - w[j]
+        pjj = col[j][j]
+        w[j] = x
+        if not (pjj > COV_PIVOT_MIN):
+            continue
+        for i in range(RLS_N):
+            if not fixed[i]:
+                w[i] = w[i] + (col[j][i] / pjj) * d
+        if j == 0:
+            for i in range(RLS_N):
+                col[1][i] = col[1][i] - col[0][i] * col[0][1] / pjj
+    w[0] = clamp(w[0], a_lo, a_hi)
+    w[1] = sign * clamp(sign * w[1], b_lo, b_hi)
+    w[2] = clamp(w[2], c_lo, c_hi)
+
+
 def _kalman_update(p: Params, s: AdaptState, a: float, y: float, e: float) -> float:
     """Scalar Kalman filter over the per-swing model (adaptive.cpp)."""
     r2 = p.kf_r_sd * p.kf_r_sd
@@ -204,9 +244,13 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
                                    3 if affine else 2, e, w):
                     r.numeric_fault = True
                     return r
-                a_new = clamp(w[0], a_lo, a_hi)
-                b_new = sign * clamp(sign * w[1], b_lo, b_hi)
-                c_new = clamp(w[2], c_lo, c_hi) if affine else 0.0
+                if affine and p.rls_proj == RlsProj.COV:
+                    _rls_project(s.cov[k], sign, (a_lo, a_hi, b_lo, b_hi, c_lo, c_hi), w)
+                    a_new, b_new, c_new = w[0], w[1], w[2]
+                else:  # rls_proj = 0 (and delta): each estimate clipped on its own
+                    a_new = clamp(w[0], a_lo, a_hi)
+                    b_new = sign * clamp(sign * w[1], b_lo, b_hi)
+                    c_new = clamp(w[2], c_lo, c_hi) if affine else 0.0
             else:
                 # eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
                 n2 = p.eps + dz_k * dz_k + du_k * du_k

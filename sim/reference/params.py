@@ -39,6 +39,11 @@ class MeasFilter(IntEnum):
     KALMAN = 1
 
 
+class RlsProj(IntEnum):
+    CLIP = 0  # each estimate clipped to its bounds alone
+    COV = 1  # affine: onto the bounds in P's metric (adaptive.cpp rls_project)
+
+
 # The b interval of every model keeps this far from 0 (params.hpp kBMinMagnitude).
 B_MIN_MAGNITUDE = 1e-3
 
@@ -109,6 +114,9 @@ class Params:
     kf_gate: float = _p(
         1.5, 0.001, 1000.0, "-", "Kalman: innovation above gate*sd resets to the measurement"
     )
+    rls_proj: int = _p(
+        0, 0, 1, "-", "RLS projection: 0 = each estimate clipped alone, 1 = in P's metric (affine)"
+    )
 
 
 @dataclass(frozen=True)
@@ -163,7 +171,7 @@ def validate(p: Params) -> ParamStatus:
     """The first failing check, in the order of ``validate()`` in params.cpp."""
     if (
         p.variant > 2 or p.adaptive > 1 or p.perf > 1 or p.formulation > 1
-        or p.law > 1 or p.meas_filter > 1
+        or p.law > 1 or p.meas_filter > 1 or p.rls_proj > 1
     ):
         return ParamStatus.BAD_ENUM
     if not all(is_finite(getattr(p, info.name)) for info in PARAM_TABLE if info.kind == "D"):

@@ -83,6 +83,7 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ('kf_r_sd', 'D'),
     ('kf_q_sd', 'D'),
     ('kf_gate', 'D'),
+    ('rls_proj', 'U8'),
 )
 PARAM_NAMES: tuple[str, ...] = tuple(name for name, _ in PARAMS)
 PARAM_IDS: dict[str, int] = {name: i for i, name in enumerate(PARAM_NAMES)}

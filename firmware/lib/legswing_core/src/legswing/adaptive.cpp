@@ -95,6 +95,53 @@ bool rls_update(const Params& p, double* cov, const double* phi, int n, double e
   return true;
 }
 
+// Law 1's projection (affine) onto the bounds in P's metric, a then b: a
+// clipped estimate moves the others by their regression on it, as the RLS
+// posterior's mean given that value,
+//   w_i <- w_i + (P_ij / P_jj) (x_j - w_j),   P <- P - P_:j P_j: / P_jj,
+// on local copies of P's columns (the stored covariance is not changed); then
+// every estimate is clipped on its own (c's bounds; a free a pushed out by
+// b's move). Clipping each estimate alone
+// instead keeps c's move along the direction the deadbeat loop never excites
+// while undoing the a, b moves it compensates (docs/laws.md, the 2Mo-2Me-1Ad
+// patch). P is positive semi-definite with trace <= rls_p_max, so
+// |P_ij / P_jj| <= sqrt(rls_p_max / P_jj): the guard P_jj > kCovPivotMin
+// keeps every ratio finite (below it the estimate is clipped alone).
+constexpr double kCovPivotMin = 1e-12;
+
+void rls_project(const double* cov, double sign, const Bounds& bd, double* w) {
+  // Column j of P (P is symmetric); b's column becomes its conditional one
+  // once a is fixed: the only entries of P - P_:a P_a: / P_aa used later.
+  double col[2][kRlsN];
+  for (int i = 0; i < kRlsN; ++i) {
+    col[0][i] = cov[i * kRlsN];
+    col[1][i] = cov[i * kRlsN + 1];
+  }
+  bool fixed[kRlsN] = {false, false, false};
+  for (int j = 0; j < 2; ++j) {
+    // b is stored as sign * (the model's b); its bounds are the model's.
+    const double sj = j == 0 ? 1.0 : sign;
+    const double lo = j == 0 ? bd.a_lo : bd.b_lo;
+    const double hi = j == 0 ? bd.a_hi : bd.b_hi;
+    const double x = sj * clamp(sj * w[j], lo, hi);
+    if (x == w[j]) continue;
+    fixed[j] = true;
+    const double d = x - w[j];
+    const double pjj = col[j][j];
+    w[j] = x;
+    if (!(pjj > kCovPivotMin)) continue;
+    for (int i = 0; i < kRlsN; ++i) {
+      if (!fixed[i]) w[i] = w[i] + (col[j][i] / pjj) * d;
+    }
+    if (j == 0) {
+      for (int i = 0; i < kRlsN; ++i) col[1][i] = col[1][i] - col[0][i] * col[0][1] / pjj;
+    }
+  }
+  w[0] = clamp(w[0], bd.a_lo, bd.a_hi);
+  w[1] = sign * clamp(sign * w[1], bd.b_lo, bd.b_hi);
+  w[2] = clamp(w[2], bd.c_lo, bd.c_hi);
+}
+
 // meas_filter = 1: scalar Kalman filter over the per-swing model
 //   dz(k+1) = a dz(k) + b dU(k) + c s + w,   y = dz + v,   w ~ q^2, v ~ r^2.
 // e = y - (model's prediction) is the innovation, so the prior is y - e:
@@ -175,9 +222,16 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
           r.numeric_fault = true;
           return r;
         }
-        a_new = clamp(w[0], bd.a_lo, bd.a_hi);
-        b_new = sign * clamp(sign * w[1], bd.b_lo, bd.b_hi);
-        c_new = affine ? clamp(w[2], bd.c_lo, bd.c_hi) : 0.0;
+        if (affine && p.rls_proj == kRlsProjCov) {
+          rls_project(s->cov[k], sign, bd, w);
+          a_new = w[0];
+          b_new = w[1];
+          c_new = w[2];
+        } else {  // rls_proj = 0 (and delta): each estimate clipped on its own
+          a_new = clamp(w[0], bd.a_lo, bd.a_hi);
+          b_new = sign * clamp(sign * w[1], bd.b_lo, bd.b_hi);
+          c_new = affine ? clamp(w[2], bd.c_lo, bd.c_hi) : 0.0;
+        }
       } else {
         // eq. 3: n^2 = eps + X'X, X = [dz(k), dU(k)]   [, s]
         double n2 = p.eps + dz_k * dz_k + du_k * du_k;
