@@ -66,6 +66,7 @@ from legswing.sim.reference.params import (
     Law,
     Params,
     Perf,
+    RlsProj,
     params_from_mapping,
     params_from_values,
     validate,
@@ -115,6 +116,10 @@ KF_GATE = 4.0
 # The twin's plant does not change within a run: RLS forgets more slowly than
 # the core's default 0.95, which fits the noise of the last 20 swings.
 RLS_FORGET = 0.98
+# A step that leaves the bounds is projected in P's metric (rls_proj = 1), not
+# clipped estimate by estimate: over 20 seeds 2 twin runs instead of 6 leave
+# the 2 % band after swing 5, at the same mean error (docs/laws.md).
+RLS_PROJ = RlsProj.COV
 
 
 class TwinError(RuntimeError):
@@ -253,7 +258,7 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     The Kalman filter's measurement sd is the twin's own: the IMU's omega
     noise at an interpolated crossing, in z units (dz/domega = m_hat l_hat^2
     omega0 for the energy, 1 for omega); its model-error sd is half that; its
-    gate KF_GATE; RLS forgets at RLS_FORGET.
+    gate KF_GATE; RLS forgets at RLS_FORGET and projects by RLS_PROJ.
     """
     values = dict(LAW_FAMILIES[law])
     p = dataclasses.replace(params, law=int(values["law"]), meas_filter=int(values["meas_filter"]))
@@ -267,7 +272,9 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     dz_domega = p.m_hat * p.l_hat * p.l_hat * omega0 if p.perf == Perf.ENERGY else 1.0
     r_sd = max(dz_domega * EVENT_NOISE_FACTOR * imu.omega_noise_sd, 1e-3)
     p = dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE)
-    return dataclasses.replace(p, rls_forget=RLS_FORGET) if p.law == Law.RLS else p
+    if p.law != Law.RLS:
+        return p
+    return dataclasses.replace(p, rls_forget=RLS_FORGET, rls_proj=int(RLS_PROJ))
 
 
 class _Device:
