@@ -66,13 +66,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--old-python", required=True, help="interpreter of the old tree")
     parser.add_argument("--repeats", type=int, default=3, help="runs per path of the default twin")
+    parser.add_argument("--repeats-200", type=int, default=1, help="runs per path of --swings 200")
     parser.add_argument("--cold", action="store_true",
                         help="also time this tree with a fresh, empty XDG_CACHE_HOME per run")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         caches = 0
-        for name, swings, repeats in (("default", None, args.repeats), ("swings200", 200, 1)):
+        for name, swings, repeats in (("default", None, args.repeats), ("swings200", 200, args.repeats_200)):
             old, new, cold = [], [], []
             for _ in range(repeats):
                 old.append(twin_run(args.old_python, swings, out / "old"))
