@@ -40,9 +40,15 @@ QUIT = 0xFFFF
 BATCH = 0x8000  # | k: k ticks without host bytes
 MAX_BATCH = 0x7FFE
 START_TIMEOUT_S = 20.0
+READY_TIMEOUT_S = 5.0  # the setup's reply: ~0.05 s when it comes
+START_ATTEMPTS = 3
 BATCH_TIMEOUT_S = 60.0
 EXIT_TIMEOUT_S = 5.0
 SETUP_STATUS = {1: "bad magic, version or size", 2: "the setup is not valid"}
+
+
+class _NoReadyReply(Exception):
+    """A start whose setup was never answered (retried)."""
 
 
 class QemuSihError(RuntimeError):
@@ -74,13 +80,31 @@ class QemuSih:
             raise TargetError(f"{QEMU} not found on PATH: --target qemu needs it ({INSTALL_HINT})")
         elf = build_sih().elf
         self._tmp = tempfile.TemporaryDirectory(prefix="legswing-sih-")
+        self.output = b""
+        self.rx_waiting = 0  # host bytes in the image's link ring after the last tick
+        # Now and then (seen ~1 start in 8 in the test suite, never in a bare
+        # loop of starts) the ready reply never comes after a good greeting:
+        # a fresh QEMU then starts at once, where waiting longer never helped.
+        try:
+            for attempt in range(START_ATTEMPTS):
+                try:
+                    self._start(exe, str(elf), setup_block, qemu_args)
+                    return
+                except _NoReadyReply:
+                    if attempt == START_ATTEMPTS - 1:
+                        raise QemuSihError(
+                            f"the SIH image greeted but never answered its setup "
+                            f"({START_ATTEMPTS} starts, {READY_TIMEOUT_S:g} s each)") from None
+        except BaseException:
+            self._tmp.cleanup()
+            raise
+
+    def _start(self, exe: str, elf: str, setup_block: bytes, qemu_args: Sequence[str]) -> None:
         self.link, link_slave = _open_pty()
         self.clock, clock_slave = _open_pty()
         self._slaves = (link_slave, clock_slave)  # held open: QEMU never sees a hang-up
-        self.output = b""
-        self.rx_waiting = 0  # host bytes in the image's link ring after the last tick
         self.proc = subprocess.Popen(
-            qemu_command(exe, str(elf), os.ttyname(link_slave), os.ttyname(clock_slave), qemu_args),
+            qemu_command(exe, elf, os.ttyname(link_slave), os.ttyname(clock_slave), qemu_args),
             cwd=self._tmp.name, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT)
         try:
@@ -88,14 +112,18 @@ class QemuSih:
             if hello != HELLO_MAGIC:
                 raise QemuSihError(f"the SIH image greeted with {hello!r} instead of {HELLO_MAGIC!r}")
             self._send(self.clock, setup_block)
-            ready = self._read_exact(self.clock, 5, START_TIMEOUT_S)
+            try:
+                ready = self._read_exact(self.clock, 5, READY_TIMEOUT_S)
+            except QemuSihError:
+                self._check_alive()
+                raise _NoReadyReply from None
             if ready[:4] != READY_MAGIC:
                 raise QemuSihError(f"the SIH image answered {ready!r} instead of its ready reply")
             if ready[4] != 0:
                 raise QemuSihError("the SIH image refused its setup: "
                                    + SETUP_STATUS.get(ready[4], f"status {ready[4]}"))
         except BaseException:
-            self.close()
+            self._stop(keep_tmp=True)
             raise
 
     def _check_alive(self) -> None:
@@ -186,6 +214,11 @@ class QemuSih:
                 self.proc.wait(EXIT_TIMEOUT_S)
             except subprocess.TimeoutExpired:
                 pass
+        self._stop(keep_tmp=False)
+        return self.proc.returncode
+
+    def _stop(self, keep_tmp: bool) -> None:
+        """Kill QEMU if it still runs and close the ptys (and the work folder unless kept)."""
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
@@ -194,7 +227,8 @@ class QemuSih:
                 with contextlib.suppress(OSError):
                     os.close(fd)
         self.link = self.clock = -1
+        self._slaves = ()
         if self.proc.stdout is not None:
             self.proc.stdout.close()
-        self._tmp.cleanup()
-        return self.proc.returncode
+        if not keep_tmp:
+            self._tmp.cleanup()
