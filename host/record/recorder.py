@@ -200,16 +200,19 @@ class Recorder:
     def _count_frames(self, frames: list[bulk.PlainTelemetry]) -> None:
         """Frame count and sequence gaps of ``frames``, in order."""
         for msg in frames:
-            seq = msg.seq
-            if self._last_seq is not None:
-                missing = (seq - self._last_seq - 1) & 0xFFFFFFFF
-                if missing >= 1 << 31:
-                    self.restarts += 1
-                elif missing:
-                    self.seq_gaps += 1
-                    self.dropped += missing
-            self._last_seq = seq
+            self._sequence(msg.seq)
         self.telemetry_frames += len(frames)
+
+    def _sequence(self, seq: int) -> None:
+        """One telemetry frame's sequence number: gaps (frames lost) and restarts."""
+        if self._last_seq is not None:
+            missing = (seq - self._last_seq - 1) & 0xFFFFFFFF
+            if missing >= 1 << 31:
+                self.restarts += 1
+            elif missing:
+                self.seq_gaps += 1
+                self.dropped += missing
+        self._last_seq = seq
 
     def _plain_telemetry(self, batch: _Batch, host_s: float | None) -> None:
         """Write a batch's rows (what _telemetry does for frames without entries or decisions)."""
@@ -237,14 +240,7 @@ class Recorder:
         self._count_frames(batch.frames[batch.counted:])
         try:
             self.telemetry_frames += 1
-            if self._last_seq is not None:
-                missing = (msg.seq - self._last_seq - 1) & 0xFFFFFFFF
-                if missing >= 1 << 31:
-                    self.restarts += 1
-                elif missing:
-                    self.seq_gaps += 1
-                    self.dropped += missing
-            self._last_seq = msg.seq
+            self._sequence(msg.seq)
             self._track_param_ops(msg)
             base = bulk.TICKS_PER_FRAME * len(batch.frames)
             marked = {base + k: format_row(row).encode()
@@ -268,14 +264,7 @@ class Recorder:
 
     def _telemetry(self, msg: P.Telemetry, host_s: float | None) -> None:
         self.telemetry_frames += 1
-        if self._last_seq is not None:
-            missing = (msg.seq - self._last_seq - 1) & 0xFFFFFFFF
-            if missing >= 1 << 31:
-                self.restarts += 1
-            elif missing:
-                self.seq_gaps += 1
-                self.dropped += missing
-        self._last_seq = msg.seq
+        self._sequence(msg.seq)
         self._track_param_ops(msg)
         rows = telemetry_rows(msg, host_s)
         self.csv.write_rows(rows)
