@@ -184,6 +184,8 @@ LAW_CASES = (
     ("rls_kf", {"law": 1, "meas_filter": 1}),
     ("rls_proj", {"law": 1, "meas_filter": 0, "rls_proj": 1}),  # projection in P's metric
     ("rls_kf_proj", {"law": 1, "meas_filter": 1, "rls_proj": 1}),
+    # the twin's law: P0 from the bounds changes the reset, not the event's step
+    ("rls_kf_proj_box_p0", {"law": 1, "meas_filter": 1, "rls_proj": 1, "rls_p0_shape": 1}),
 )
 
 

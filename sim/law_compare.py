@@ -15,7 +15,9 @@ on the native engine. Per law and noise level the table gives:
   a * 2 sigma / omega0 of the true plant.
 
 The baseline is the paper's law with the paper's bounds; every other row
-runs with bounds from the box (a, b and the offset c: linearize.with_bounds).
+runs with bounds from the box (a, b and the offset c: linearize.with_bounds);
+the RLS families run again with their initial covariance shaped by that box
+("box P0": rls_p0_shape = 1).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ KF_Q_OVER_R = 0.5  # the filter's model-error sd relative to its noise sd (the d
 # noise (the core's 1.5 reset at 20 % of the twin's swings); noise-free rows
 # keep the core's defaults (r 0.1, gate 1.5), whose resets speed the start.
 KF_GATE_SENSOR = 4.0
+BOX_P0_FAMILIES = ("rls", "rls-kf")  # the laws with a covariance to shape
 TRUE_A = {"1Mo-1Me-1Ad": 0.9485, "2Mo-2Me-1Ad": 0.9740, "2Mo-2Me-2Ad": 0.9740}  # simulation.md
 
 
@@ -82,6 +85,9 @@ def settings(base: Params | None = None) -> list[Setting]:
     boxed = with_bounds(base, box_bounds(base), offsets=True)
     out = [Setting("gradient (paper bounds)", "gradient", base)]
     out += [Setting(f"{family} (box bounds)", family, boxed) for family in LAW_FAMILIES]
+    # RLS's initial covariance shaped by the same box (rls_p0_shape 1, docs/laws.md).
+    box_p0 = dataclasses.replace(boxed, rls_p0_shape=1)
+    out += [Setting(f"{family} (box bounds, box P0)", family, box_p0) for family in BOX_P0_FAMILIES]
     return out
 
 
@@ -256,6 +262,7 @@ def rig_settings() -> list[tuple[str, dict[str, float]]]:
         ("rls, paper rig bounds", {"law": 1.0}),
         ("rls, b <= 1", {"law": 1.0, **wide}),
         ("rls-kf, b <= 1", {"law": 1.0, **wide, **kf}),
+        ("rls-kf, b <= 1, box P0", {"law": 1.0, **wide, **kf, "rls_p0_shape": 1.0}),
     ]
 
 

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from legswing import _native
-from legswing.host.analysis.swings import filter_resets
+from legswing.host.analysis.swings import filter_resets, swings_of
 from legswing.host.run.read import read_run
 from legswing.host.twin.twin import TwinOptions, build_setup, default_law, run_twin
 from legswing.sim.law_compare import KF_GATE_SENSOR, KF_Q_OVER_R, TAIL_FROM, kf_r_for
@@ -60,6 +60,7 @@ def test_validation_of_the_new_rows() -> None:
         "kf_q_sd": (-1e-3, ParamStatus.RANGE),
         "kf_gate": (0.0, ParamStatus.RANGE),
         "rls_proj": (2, ParamStatus.BAD_ENUM),
+        "rls_p0_shape": (2, ParamStatus.BAD_ENUM),
     }
     for name, (value, status) in cases.items():
         p = dataclasses.replace(Params(), **{name: value})
@@ -127,11 +128,13 @@ def test_rls_covariance_stays_bounded_while_the_loop_holds_still() -> None:
 def test_laws_bit_exact_on_the_cortex_m7_under_qemu() -> None:
     """Each law and filter, tick level, on the Cortex-M7 build: the reference's bits."""
     stream = swinging_stream(6000, seed=7, amplitude=1.1, period_s=0.8, noise=0.01)
-    for law, meas_filter, variant, proj in ((1, 0, 0, 0), (1, 1, 1, 0), (0, 1, 2, 0), (1, 1, 2, 0),
-                                            (1, 0, 0, 1), (1, 1, 1, 1), (1, 0, 2, 1)):
+    for law, meas_filter, variant, proj, shape in (
+            (1, 0, 0, 0, 0), (1, 1, 1, 0, 0), (0, 1, 2, 0, 0), (1, 1, 2, 0, 0),
+            (1, 0, 0, 1, 0), (1, 1, 1, 1, 0), (1, 0, 2, 1, 0), (1, 1, 0, 1, 1), (1, 0, 2, 0, 1)):
         p = dataclasses.replace(Params(), variant=variant, law=law, meas_filter=meas_filter,
-                                rls_proj=proj, **BOX)
-        out = assert_three_agree(p, stream, f"law {law} filter {meas_filter} variant {variant} proj {proj}")
+                                rls_proj=proj, rls_p0_shape=shape, **BOX)
+        out = assert_three_agree(
+            p, stream, f"law {law} filter {meas_filter} variant {variant} proj {proj} p0 shape {shape}")
         assert (out["adapted"] != 0).sum() > 5  # the law ran, not just the start
 
 
@@ -262,3 +265,56 @@ def test_rls_proj_leaves_the_corner_of_its_bounds_under_noise() -> None:
             tail = run_sweep_spec(spec, "native", workers=1).error_pct[0, TAIL_FROM:]
             rms[proj] = math.sqrt(float(np.mean(tail * tail)))
         assert rms[0] > 8.0 and rms[1] < 4.0, (family, rms)
+
+
+def test_box_p0_is_each_estimates_bound_width_squared() -> None:
+    """rls_p0_shape = 1: P0 = p0 diag((hi - lo)^2) per model (2Ad's mirrored b: the same width)."""
+    p = dataclasses.replace(Params(), law=1, rls_p0=10.0, rls_p0_shape=1, **BOX)
+    s = AdaptState()
+    adapt_reset(s, p)
+    widths = (p.a1_hi - p.a1_lo, p.b1_hi - p.b1_lo, p.c1_hi - p.c1_lo)
+    assert s.cov[0] == [10.0 * widths[0] ** 2, 0.0, 0.0, 0.0, 10.0 * widths[1] ** 2, 0.0,
+                        0.0, 0.0, 10.0 * widths[2] ** 2]
+    q = dataclasses.replace(p, variant=2)
+    adapt_reset(s, q)
+    assert s.cov[2] == s.cov[1]
+    assert s.cov[1][4] == 10.0 * (q.b2_hi - q.b2_lo) ** 2
+    adapt_reset(s, dataclasses.replace(p, rls_p0_shape=0))
+    assert s.cov[0] == [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 10.0]
+
+
+def _true_plant_settling(label: str) -> dict[str, tuple[int, int]]:
+    """Settling period to 2 % from +30 % / -30 %, per variant, on the paper's true plant."""
+    setting = next(s for s in law_settings() if s.label == label)
+    spec = SweepSpec(setting.params, Plants(np.array([1.889]), np.array([0.0889])),
+                     laws=family_laws(setting.family), start_errors=(0.3, -0.3), periods=30)
+    cols = run_sweep_spec(spec, "native", workers=1).columns
+    return {law.name.split()[0]: tuple(int(cols["settle_2"][(cols["law"] == i) & (cols["start_error"] == e)][0])
+                                       for e in (0.3, -0.3))
+            for i, law in enumerate(spec.laws)}
+
+
+def test_box_p0_meets_the_true_plant_goal_the_isotropic_start_misses() -> None:
+    """docs/laws.md: on the paper's true plant 1Mo within 2 % in at most 3 periods, 2Mo in
+    at most 2, from both starts. rls-kf with P0 = p0 I takes 4 (1Mo, -30 %) and 3
+    (2Mo-2Me-1Ad); with P0 from the box's widths its first step moves c, not b."""
+    box = _true_plant_settling("rls-kf (box bounds, box P0)")
+    assert max(box["1Mo-1Me-1Ad"]) <= 3, box
+    assert max(box["2Mo-2Me-1Ad"]) <= 2 and max(box["2Mo-2Me-2Ad"]) <= 2, box
+    iso = _true_plant_settling("rls-kf (box bounds)")
+    assert max(iso["1Mo-1Me-1Ad"]) > 3 or max(iso["2Mo-2Me-1Ad"]) > 2, iso
+
+
+def test_twin_box_p0_halves_the_start_transient(tmp_path: Path) -> None:
+    """The twin's start (+30 %): its second swing reads about -12 % with P0 = p0 I (the
+    first RLS step loads the error onto b, the next pulse is too weak) and about -6 %
+    with P0 from the box (docs/laws.md); 6 points against the noise's 0.5 %."""
+    assert build_setup(TwinOptions(seed=1)).params.rls_p0_shape == 1
+    assert build_setup(TwinOptions(plant="rig")).params.rls_p0_shape == 0
+    second = {}
+    for shape in (0, 1):
+        res = run_twin(TwinOptions(seed=1, params={"rls_p0_shape": shape}), tmp_path / f"s{shape}")
+        assert res.verify_ok
+        sw = swings_of(read_run(res.run))
+        second[shape] = float(sw.error_up[2 - sw.first_swing])
+    assert second[0] < -10.0 and -8.0 < second[1] < -4.0, second

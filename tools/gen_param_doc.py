@@ -50,6 +50,7 @@ WHY = {
     "kf_q_sd": "the model error per swing in z units; 0 = trust the model fully",
     "kf_gate": "in innovation sds; large = never reset",
     "rls_proj": "a flag: 0 each estimate clipped alone, 1 in P's metric (laws.md)",
+    "rls_p0_shape": "a flag: 0 p0 times I, 1 p0 times each bound's width squared (laws.md)",
 }
 
 

@@ -66,6 +66,7 @@ from legswing.sim.reference.params import (
     Law,
     Params,
     Perf,
+    RlsP0Shape,
     RlsProj,
     params_from_mapping,
     params_from_values,
@@ -120,6 +121,12 @@ RLS_FORGET = 0.98
 # clipped estimate by estimate: over 20 seeds 2 twin runs instead of 6 leave
 # the 2 % band after swing 5, at the same mean error (docs/laws.md).
 RLS_PROJ = RlsProj.COV
+# RLS starts from a covariance shaped by the box (rls_p0_shape = 1): the
+# first step after the +30 % start then moves c (wide bounds) and not b, the
+# band holds from swing 3 instead of 5 (median) and 4 % instead of 17 % of
+# runs leave it after swing 5 (docs/laws.md, the twin's start). Paper plant
+# only: on the rig twin the band moved either way (seeds 1-8, laws.md).
+RLS_P0_SHAPE = RlsP0Shape.BOX
 
 
 class TwinError(RuntimeError):
@@ -258,7 +265,8 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     The Kalman filter's measurement sd is the twin's own: the IMU's omega
     noise at an interpolated crossing, in z units (dz/domega = m_hat l_hat^2
     omega0 for the energy, 1 for omega); its model-error sd is half that; its
-    gate KF_GATE; RLS forgets at RLS_FORGET and projects by RLS_PROJ.
+    gate KF_GATE; RLS forgets at RLS_FORGET, projects by RLS_PROJ and starts
+    from the covariance RLS_P0_SHAPE.
     """
     values = dict(LAW_FAMILIES[law])
     p = dataclasses.replace(params, law=int(values["law"]), meas_filter=int(values["meas_filter"]))
@@ -274,7 +282,11 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     p = dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE)
     if p.law != Law.RLS:
         return p
-    return dataclasses.replace(p, rls_forget=RLS_FORGET, rls_proj=int(RLS_PROJ))
+    # The covariance is shaped by bounds from a stated box: the paper plant's.
+    # The rig's are the paper's rig bounds with b widened by hand (RIG_B_HI).
+    shape = RLS_P0_SHAPE if plant == "paper" else RlsP0Shape.IDENTITY
+    return dataclasses.replace(p, rls_forget=RLS_FORGET, rls_proj=int(RLS_PROJ),
+                               rls_p0_shape=int(shape))
 
 
 class _Device:

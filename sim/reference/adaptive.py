@@ -16,6 +16,7 @@ from legswing.sim.reference.params import (
     Law,
     MeasFilter,
     Params,
+    RlsP0Shape,
     RlsProj,
     Variant,
 )
@@ -97,12 +98,21 @@ def _mirror_shared(p: Params, s: AdaptState) -> None:
     s.c[2] = s.c[1]
 
 
-def _identity_cov(p: Params) -> list[float]:
+def _initial_cov(p: Params, bd: tuple[float, float, float, float, float, float]) -> list[float]:
+    """p0*I, or p0*diag((hi - lo)^2) of the bounds ``bd`` (rls_p0_shape 1; adaptive.cpp)."""
+    if p.rls_p0_shape == RlsP0Shape.BOX:
+        a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = bd
+        da = a_hi - a_lo
+        db = b_hi - b_lo
+        dc = c_hi - c_lo
+        return [p.rls_p0 * (da * da), 0.0, 0.0,
+                0.0, p.rls_p0 * (db * db), 0.0,
+                0.0, 0.0, p.rls_p0 * (dc * dc)]
     return [p.rls_p0 if i % (RLS_N + 1) == 0 else 0.0 for i in range(RLS_N * RLS_N)]
 
 
-def _rls_update(p: Params, cov: list[float], phi: list[float], n: int, e: float,
-                w: list[float]) -> bool:
+def _rls_update(p: Params, bd: tuple[float, float, float, float, float, float], cov: list[float],
+                phi: list[float], n: int, e: float, w: list[float]) -> bool:
     """RLS with forgetting and a trace bound; ``w``, ``cov`` in place; False: numeric fault."""
     pphi = [0.0, 0.0, 0.0]
     for i in range(n):
@@ -114,7 +124,7 @@ def _rls_update(p: Params, cov: list[float], phi: list[float], n: int, e: float,
     if not is_finite(den):
         return False
     if not (den >= 0.5 * p.rls_forget):
-        cov[:] = _identity_cov(p)
+        cov[:] = _initial_cov(p, bd)
         return True
     gain = [0.0, 0.0, 0.0]
     for i in range(n):
@@ -195,7 +205,7 @@ def adapt_reset(s: AdaptState, p: Params) -> None:
     s.b[:] = [p.b1, p.b2, p.b3]
     s.c[:] = [p.c1, p.c2, p.c3]
     _mirror_shared(p, s)
-    s.cov = [_identity_cov(p) for _ in range(3)]
+    s.cov = [_initial_cov(p, _bounds_of(p, k)) for k in range(3)]
     s.kf_var = p.kf_r_sd * p.kf_r_sd
     s.pending = Pending()
 
@@ -222,7 +232,8 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
     if interval and (p.adaptive or kalman):
         k = _storage_of(p, closed)
         sign = _b_sign_of(p, closed)
-        a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = _bounds_of(p, closed)
+        bd = _bounds_of(p, closed)
+        a_lo, a_hi, b_lo, b_hi, c_lo, c_hi = bd
         a = s.a[k]
         b = sign * s.b[k]
         c = s.c[k] if affine else 0.0
@@ -240,12 +251,12 @@ def on_event(p: Params, s: AdaptState, direction: int, z: float) -> EventResult:
         if p.adaptive:
             if p.law == Law.RLS:
                 w = [a, s.b[k], c]
-                if not _rls_update(p, s.cov[k], [dz_k, sign * du_k, p.c_scale],
+                if not _rls_update(p, bd, s.cov[k], [dz_k, sign * du_k, p.c_scale],
                                    3 if affine else 2, e, w):
                     r.numeric_fault = True
                     return r
                 if affine and p.rls_proj == RlsProj.COV:
-                    _rls_project(s.cov[k], sign, (a_lo, a_hi, b_lo, b_hi, c_lo, c_hi), w)
+                    _rls_project(s.cov[k], sign, bd, w)
                     a_new, b_new, c_new = w[0], w[1], w[2]
                 else:  # rls_proj = 0 (and delta): each estimate clipped on its own
                     a_new = clamp(w[0], a_lo, a_hi)

@@ -44,6 +44,11 @@ class RlsProj(IntEnum):
     COV = 1  # affine: onto the bounds in P's metric (adaptive.cpp rls_project)
 
 
+class RlsP0Shape(IntEnum):
+    IDENTITY = 0  # P = p0*I
+    BOX = 1  # P = p0*diag((hi - lo)^2) of the model's bounds (adaptive.cpp rls_initial_cov)
+
+
 # The b interval of every model keeps this far from 0 (params.hpp kBMinMagnitude).
 B_MIN_MAGNITUDE = 1e-3
 
@@ -117,6 +122,9 @@ class Params:
     rls_proj: int = _p(
         0, 0, 1, "-", "RLS projection: 0 = each estimate clipped alone, 1 = in P's metric (affine)"
     )
+    rls_p0_shape: int = _p(
+        0, 0, 1, "-", "RLS initial P: 0 = p0*I, 1 = p0*diag((hi-lo)^2) of the model's bounds"
+    )
 
 
 @dataclass(frozen=True)
@@ -171,7 +179,7 @@ def validate(p: Params) -> ParamStatus:
     """The first failing check, in the order of ``validate()`` in params.cpp."""
     if (
         p.variant > 2 or p.adaptive > 1 or p.perf > 1 or p.formulation > 1
-        or p.law > 1 or p.meas_filter > 1 or p.rls_proj > 1
+        or p.law > 1 or p.meas_filter > 1 or p.rls_proj > 1 or p.rls_p0_shape > 1
     ):
         return ParamStatus.BAD_ENUM
     if not all(is_finite(getattr(p, info.name)) for info in PARAM_TABLE if info.kind == "D"):

@@ -84,6 +84,7 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ('kf_q_sd', 'D'),
     ('kf_gate', 'D'),
     ('rls_proj', 'U8'),
+    ('rls_p0_shape', 'U8'),
 )
 PARAM_NAMES: tuple[str, ...] = tuple(name for name, _ in PARAMS)
 PARAM_IDS: dict[str, int] = {name: i for i, name in enumerate(PARAM_NAMES)}

@@ -51,6 +51,25 @@ void mirror_shared(const Params& p, AdaptState* s) {
   s->c[2] = s->c[1];
 }
 
+// Law 1's initial covariance for a set whose bounds are bd: p0*I, or with
+// rls_p0_shape = 1 p0*diag((hi - lo)^2): each estimate's prior spread is its
+// own bounds' width, so the first steps move c (wide bounds) more than a and
+// b (narrow ones) instead of moving what the regressor's scale favours (dU's
+// ~10 N*m loads an isotropic step onto b; docs/laws.md, the twin's start).
+void rls_initial_cov(const Params& p, const Bounds& bd, double* cov) {
+  for (int i = 0; i < kRlsN * kRlsN; ++i) cov[i] = 0.0;
+  if (p.rls_p0_shape == kRlsP0Box) {
+    const double da = bd.a_hi - bd.a_lo;
+    const double db = bd.b_hi - bd.b_lo;
+    const double dc = bd.c_hi - bd.c_lo;
+    cov[0] = p.rls_p0 * (da * da);
+    cov[kRlsN + 1] = p.rls_p0 * (db * db);
+    cov[2 * kRlsN + 2] = p.rls_p0 * (dc * dc);
+    return;
+  }
+  for (int i = 0; i < kRlsN; ++i) cov[i * (kRlsN + 1)] = p.rls_p0;
+}
+
 // Law 1: recursive least squares with forgetting f over the stored set
 // w = [a, b, c] (b as stored: 2Ad's model 3 enters with phi_b = -dU), n = 3
 // (affine) or 2 (delta: c is not adapted):
@@ -58,7 +77,8 @@ void mirror_shared(const Params& p, AdaptState* s) {
 // then trace(P) is scaled back to rls_p_max (no wind-up while the loop
 // holds still and phi keeps one direction); the caller projects w.
 // Returns false on a non-finite result (the caller reports a numeric fault).
-bool rls_update(const Params& p, double* cov, const double* phi, int n, double e, double* w) {
+bool rls_update(const Params& p, const Bounds& bd, double* cov, const double* phi, int n, double e,
+                double* w) {
   double pphi[kRlsN] = {0.0, 0.0, 0.0};
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) pphi[i] = pphi[i] + cov[i * kRlsN + j] * phi[j];
@@ -69,7 +89,7 @@ bool rls_update(const Params& p, double* cov, const double* phi, int n, double e
   // den >= f >= 0.5 while P is positive semi-definite. Should rounding ever
   // break that, restart P instead of dividing by a number near zero.
   if (!(den >= 0.5 * p.rls_forget)) {
-    for (int i = 0; i < kRlsN * kRlsN; ++i) cov[i] = (i % (kRlsN + 1) == 0) ? p.rls_p0 : 0.0;
+    rls_initial_cov(p, bd, cov);
     return true;
   }
   double gain[kRlsN] = {0.0, 0.0, 0.0};
@@ -161,10 +181,9 @@ double kalman_update(const Params& p, AdaptState* s, double a, double y, double 
   return (y - e) + gain * e;
 }
 
+// Stored set k holds model k (2Ad's set 2 is a mirror: never updated).
 void rls_reset(AdaptState* s, const Params& p) {
-  for (int k = 0; k < 3; ++k) {
-    for (int i = 0; i < kRlsN * kRlsN; ++i) s->cov[k][i] = (i % (kRlsN + 1) == 0) ? p.rls_p0 : 0.0;
-  }
+  for (int k = 0; k < 3; ++k) rls_initial_cov(p, bounds_of(p, k), s->cov[k]);
 }
 
 }  // namespace
@@ -218,7 +237,7 @@ EventResult on_event(const Params& p, AdaptState* s, int8_t direction, double z)
       if (p.law == kLawRls) {
         const double phi[kRlsN] = {dz_k, sign * du_k, p.c_scale};
         double w[kRlsN] = {a, s->b[k], c};
-        if (!rls_update(p, s->cov[k], phi, affine ? 3 : 2, e, w)) {
+        if (!rls_update(p, bd, s->cov[k], phi, affine ? 3 : 2, e, w)) {
           r.numeric_fault = true;
           return r;
         }

@@ -68,7 +68,7 @@ bool inside(double x, double lo, double hi) { return x >= lo && x <= hi; }
 ParamStatus validate(const Params& p) {
   if (p.variant > kVariant2Mo2Me2Ad || p.adaptive > 1 || p.perf > kPerfOmega ||
       p.formulation > kFormulationAffine || p.law > kLawRls || p.meas_filter > kMeasKalman ||
-      p.rls_proj > kRlsProjCov) {
+      p.rls_proj > kRlsProjCov || p.rls_p0_shape > kRlsP0Box) {
     return kParamBadEnum;
   }
   if (!all_finite(p)) return kParamNonFinite;

@@ -84,7 +84,8 @@ namespace legswing {
   X(kf_r_sd, D, 0.1, 0.001, 1000.0, "z", "Kalman: sd of the noise on measured z")                    \
   X(kf_q_sd, D, 0.05, 0.0, 1000.0, "z", "Kalman: sd of the per-swing model error")                   \
   X(kf_gate, D, 1.5, 0.001, 1000.0, "-", "Kalman: innovation above gate*sd resets to the measurement") \
-  X(rls_proj, U8, 0, 0, 1, "-", "RLS projection: 0 = each estimate clipped alone, 1 = in P's metric (affine)")
+  X(rls_proj, U8, 0, 0, 1, "-", "RLS projection: 0 = each estimate clipped alone, 1 = in P's metric (affine)") \
+  X(rls_p0_shape, U8, 0, 0, 1, "-", "RLS initial P: 0 = p0*I, 1 = p0*diag((hi-lo)^2) of the model's bounds")
 
 enum Variant : uint8_t { kVariant1Mo1Me1Ad = 0, kVariant2Mo2Me1Ad = 1, kVariant2Mo2Me2Ad = 2 };
 enum Perf : uint8_t { kPerfEnergy = 0, kPerfOmega = 1 };
@@ -92,6 +93,7 @@ enum Formulation : uint8_t { kFormulationDelta = 0, kFormulationAffine = 1 };
 enum Law : uint8_t { kLawGradient = 0, kLawRls = 1 };
 enum MeasFilter : uint8_t { kMeasRaw = 0, kMeasKalman = 1 };
 enum RlsProj : uint8_t { kRlsProjClip = 0, kRlsProjCov = 1 };
+enum RlsP0Shape : uint8_t { kRlsP0Identity = 0, kRlsP0Box = 1 };
 
 struct Params {
 #define LEGSWING_PARAM_FIELD_D(name) double name;
