@@ -186,6 +186,9 @@ LAW_CASES = (
     ("rls_kf_proj", {"law": 1, "meas_filter": 1, "rls_proj": 1}),
     # the twin's law: P0 from the bounds changes the reset, not the event's step
     ("rls_kf_proj_box_p0", {"law": 1, "meas_filter": 1, "rls_proj": 1, "rls_p0_shape": 1}),
+    # the twin's event measurement: omega at the crossing from an 8-sample fit
+    ("rls_kf_proj_box_p0_fit8",
+     {"law": 1, "meas_filter": 1, "rls_proj": 1, "rls_p0_shape": 1, "event_samples": 8}),
 )
 
 

@@ -27,6 +27,7 @@ from legswing.host.analysis.swings import filter_resets
 from legswing.host.run.read import Run, read_run
 from legswing.host.twin import twin
 from legswing.host.twin.backends import NativeSih
+from legswing.sim.imu import crossing_noise_factor
 
 TRUE_A = 0.9485  # the paper plant's a for 1Mo-1Me-1Ad (simulation.md)
 OLD_TUNING = {"kf_gate": 1.5, "rls_forget": 0.95}  # the core's defaults, the twin's until issue 15's fix
@@ -116,9 +117,10 @@ def main(argv: list[str] | None = None) -> int:
     sd = float(dw.std(ddof=1))
     omega0 = 3.14
     sigma_z = 2.0 * sd / omega0
-    model = math.sqrt(2.0 / 3.0) * math.sqrt(0.01**2 + (math.pi / 180.0 / 16.0) ** 2 / 12.0)
+    samples = twin.build_setup(twin.TwinOptions()).params.event_samples  # 2: interpolated; more: fitted
+    model = crossing_noise_factor(samples) * math.sqrt(0.01**2 + (math.pi / 180.0 / 16.0) ** 2 / 12.0)
     print(f"twin_event_noise_sd: {sd:.5f} rad/s ({len(dw)} rising events, seeds 1-{args.seeds}, "
-          f"the twin's tuning; the 2/3 model: {model:.5f})")
+          f"the twin's tuning; the model for {samples} samples: {model:.5f})")
     print(f"twin_event_noise_mean: {dw.mean():+.5f} rad/s (se {sd / math.sqrt(len(dw)):.5f})")
     print(f"twin_event_noise_lag1_corr: {np.corrcoef(pairs[:, 0], pairs[:, 1])[0, 1]:+.3f} "
           f"({len(pairs)} consecutive pairs)")

@@ -72,6 +72,27 @@ def quantised(x: float) -> float:
     return round(x / LSB_RAD) * LSB_RAD
 
 
+def crossing_noise_factor(samples: int, phases: int = 1000) -> float:
+    """sd of the core's omega at a crossing per sd of one sample's noise.
+
+    samples = 2: the interpolation, (1 - w) n1 + w n2, sqrt(2/3) for a
+    crossing at a uniform fraction w between the samples. samples >= 3: the
+    intercept at the crossing of a least-squares line through that many
+    equally spaced samples, the last just after the crossing, variance
+    1/n + xbar^2 / Sxx (the curvature the fit removes adds nothing at
+    first order); averaged over ``phases`` uniform positions of the crossing.
+    """
+    if samples < 2:
+        raise ValueError("a crossing needs at least 2 samples")
+    total = 0.0
+    for i in range(phases):
+        frac = (i + 0.5) / phases  # theta = 0 at this fraction between the last two samples
+        xs = [j - (samples - 2 + frac) for j in range(samples)]
+        mean = sum(xs) / samples
+        total += 1.0 / samples + mean * mean / sum((x - mean) ** 2 for x in xs)
+    return math.sqrt(total / phases)
+
+
 def apparent_tilt(theta: float, omega: float, alpha: float, r: float) -> float:
     """The tilt the accelerometer reports at radius ``r`` on a swinging pendulum:
     specific force tangential g sin(theta) + r alpha, radial g cos(theta) + r omega^2."""

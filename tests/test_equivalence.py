@@ -74,6 +74,7 @@ def valid_params(draw: st.DrawFn) -> Params:
         kf_r_sd=draw(st.floats(1e-3, 1.0)), kf_q_sd=draw(st.floats(0.0, 0.5)),
         kf_gate=draw(st.floats(0.5, 10.0)), rls_proj=draw(st.integers(0, 1)),
         rls_p0_shape=draw(st.integers(0, 1)),
+        event_samples=draw(st.integers(2, 8)), event_curv=draw(st.floats(0.0, 50.0)),
     )
     updates["rls_p_max"] = updates["rls_p0"] * draw(st.floats(1.0, 100.0))
     p = dataclasses.replace(p, **updates)

@@ -51,6 +51,8 @@ WHY = {
     "kf_gate": "in innovation sds; large = never reset",
     "rls_proj": "a flag: 0 each estimate clipped alone, 1 in P's metric (laws.md)",
     "rls_p0_shape": "a flag: 0 p0 times I, 1 p0 times each bound's width squared (laws.md)",
+    "event_samples": "2 = the paper's interpolation; at most the detector's history of 8 samples (laws.md)",
+    "event_curv": "g/l of the leg in 1/s^2; 0 = a straight line; only with event_samples >= 3",
 }
 
 

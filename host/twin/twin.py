@@ -56,7 +56,7 @@ from legswing.host.twin.backends import (
 from legswing.host.twin.qemu_device import QemuSihError
 from legswing.host.wire import codec as P
 from legswing.host.wire.bulk import BulkFrameDecoder, PlainTelemetry
-from legswing.sim.imu import ImuConfig
+from legswing.sim.imu import ImuConfig, crossing_noise_factor
 from legswing.sim.linearize import box_bounds, omega_of_z, with_bounds
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum
@@ -104,10 +104,13 @@ _AUTO_LAW = {"1Mo-1Me-1Ad": "rls-kf", "2Mo-2Me-1Ad": "rls-kf", "2Mo-2Me-2Ad": "g
 def default_law(variant: str) -> str:
     """The law ``--law auto`` picks for ``variant``."""
     return _AUTO_LAW.get(variant, "gradient")
-# Linear interpolation of omega between two 100 Hz samples at a crossing
-# whose position is uniform between them: noise sd sqrt(E[(1-w)^2 + w^2]) =
-# sqrt(2/3) times the sample's (docs/laws.md, the twin's floor).
-EVENT_NOISE_FACTOR = math.sqrt(2.0 / 3.0)
+# omega at a crossing from a line fit over the last 8 samples (70 ms at
+# 100 Hz) with the pendulum's curvature taken out (event_samples; the paper
+# plant's g/l = 9.81 is the core's event_curv default): its noise is 0.58 of
+# a sample's against 0.82 for the interpolation, and no run of seeds 1-20
+# leaves the 2 % band after swing 5 (docs/laws.md, the event measurement).
+# Paper plant and the new laws only: --law gradient stays the paper's.
+EVENT_SAMPLES = 8
 KF_Q_OVER_R = 0.5  # the filter's model-error sd per swing, relative to r (docs/laws.md)
 # The gate resets the filter only when an innovation says the model is off:
 # at the core's default 1.5 sd, noise alone crossed it at 20 % of the twin's
@@ -263,7 +266,8 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     """The law's parameter values; on the paper plant, bounds from the box (not for gradient).
 
     The Kalman filter's measurement sd is the twin's own: the IMU's omega
-    noise at an interpolated crossing, in z units (dz/domega = m_hat l_hat^2
+    noise at a crossing (interpolated, or fitted over EVENT_SAMPLES samples on
+    the paper plant), in z units (dz/domega = m_hat l_hat^2
     omega0 for the energy, 1 for omega); its model-error sd is half that; its
     gate KF_GATE; RLS forgets at RLS_FORGET, projects by RLS_PROJ and starts
     from the covariance RLS_P0_SHAPE.
@@ -273,12 +277,13 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     if law == "gradient":
         return p
     if plant == "paper":
-        p = _box_bounded(p)
+        p = dataclasses.replace(_box_bounded(p), event_samples=EVENT_SAMPLES)
     else:  # the rig's b lies above the paper's bound 0.3
         p = dataclasses.replace(p, b1_hi=max(p.b1_hi, RIG_B_HI))
     omega0 = omega_of_z(p, 1, p.z0)
     dz_domega = p.m_hat * p.l_hat * p.l_hat * omega0 if p.perf == Perf.ENERGY else 1.0
-    r_sd = max(dz_domega * EVENT_NOISE_FACTOR * imu.omega_noise_sd, 1e-3)
+    noise = crossing_noise_factor(p.event_samples) * imu.omega_noise_sd
+    r_sd = max(dz_domega * noise, 1e-3)
     p = dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE)
     if p.law != Law.RLS:
         return p

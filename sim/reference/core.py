@@ -184,7 +184,7 @@ def core_step(
         s.last_fresh_us = t_us
         th = filter_update(s.theta_f, theta, p.alpha_theta)
         om = filter_update(s.omega_f, omega, p.alpha_omega)
-        crossing = detector_update(s.detector, p.theta_arm, t_us, th, om)
+        crossing = detector_update(s.detector, p.theta_arm, t_us, th, om, p.event_samples, p.event_curv)
 
     # 3. Stale sensor; any latched error stops the trial with zero torque.
     if _elapsed_us(t_us, s.last_fresh_us) > p.stale_timeout * 1e6:

@@ -125,6 +125,12 @@ class Params:
     rls_p0_shape: int = _p(
         0, 0, 1, "-", "RLS initial P: 0 = p0*I, 1 = p0*diag((hi-lo)^2) of the model's bounds"
     )
+    event_samples: int = _p(
+        2, 2, 8, "-", "omega at a crossing: 2 = interpolated, 3..8 = a line fit over that many samples"
+    )
+    event_curv: float = _p(
+        9.81, 0.0, 1000.0, "1/s^2", "the fit removes omega'' = -event_curv*omega (g/l of the leg)"
+    )
 
 
 @dataclass(frozen=True)

@@ -85,6 +85,8 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ('kf_gate', 'D'),
     ('rls_proj', 'U8'),
     ('rls_p0_shape', 'U8'),
+    ('event_samples', 'U8'),
+    ('event_curv', 'D'),
 )
 PARAM_NAMES: tuple[str, ...] = tuple(name for name, _ in PARAMS)
 PARAM_IDS: dict[str, int] = {name: i for i, name in enumerate(PARAM_NAMES)}

@@ -110,7 +110,8 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
     s->last_fresh_us = in.t_us;
     const double th = filter_update(&s->theta_f, in.theta, p.alpha_theta);
     const double om = filter_update(&s->omega_f, in.omega, p.alpha_omega);
-    crossing = detector_update(&s->detector, p.theta_arm, in.t_us, th, om);
+    crossing = detector_update(&s->detector, p.theta_arm, p.event_samples, p.event_curv, in.t_us,
+                               th, om);
   }
 
   // 3. Stale sensor; any latched error stops the trial with zero torque.

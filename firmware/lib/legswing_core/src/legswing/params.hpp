@@ -85,7 +85,9 @@ namespace legswing {
   X(kf_q_sd, D, 0.05, 0.0, 1000.0, "z", "Kalman: sd of the per-swing model error")                   \
   X(kf_gate, D, 1.5, 0.001, 1000.0, "-", "Kalman: innovation above gate*sd resets to the measurement") \
   X(rls_proj, U8, 0, 0, 1, "-", "RLS projection: 0 = each estimate clipped alone, 1 = in P's metric (affine)") \
-  X(rls_p0_shape, U8, 0, 0, 1, "-", "RLS initial P: 0 = p0*I, 1 = p0*diag((hi-lo)^2) of the model's bounds")
+  X(rls_p0_shape, U8, 0, 0, 1, "-", "RLS initial P: 0 = p0*I, 1 = p0*diag((hi-lo)^2) of the model's bounds") \
+  X(event_samples, U8, 2, 2, 8, "-", "omega at a crossing: 2 = interpolated, 3..8 = a line fit over that many samples") \
+  X(event_curv, D, 9.81, 0.0, 1000.0, "1/s^2", "the fit removes omega'' = -event_curv*omega (g/l of the leg)")
 
 enum Variant : uint8_t { kVariant1Mo1Me1Ad = 0, kVariant2Mo2Me1Ad = 1, kVariant2Mo2Me2Ad = 2 };
 enum Perf : uint8_t { kPerfEnergy = 0, kPerfOmega = 1 };
