@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     sd = float(dw.std(ddof=1))
     omega0 = 3.14
     sigma_z = 2.0 * sd / omega0
-    samples = twin.build_setup(twin.TwinOptions()).params.event_samples  # 2: interpolated; more: fitted
+    samples = twin.EVENT_SAMPLES  # the twin's measurement: a line fit over this many samples
     model = crossing_noise_factor(samples) * math.sqrt(0.01**2 + (math.pi / 180.0 / 16.0) ** 2 / 12.0)
     print(f"twin_event_noise_sd: {sd:.5f} rad/s ({len(dw)} rising events, seeds 1-{args.seeds}, "
           f"the twin's tuning; the model for {samples} samples: {model:.5f})")

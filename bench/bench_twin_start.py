@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -62,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sigma", type=float, default=EVENT_SIGMA,
                     help=f"omega noise at the event, rad/s (default {EVENT_SIGMA:.5f})")
     args = ap.parse_args(argv)
+    if args.seeds < 1:
+        ap.error("--seeds must be at least 1")
+    if not (args.sigma >= 0.0 and math.isfinite(args.sigma)):
+        ap.error("--sigma must be a finite number >= 0")
     t0 = time.monotonic()
     rows = {shape: _run({"rls_p0_shape": shape}, args.seeds, args.sigma) for shape in (0, 1)}
     old, new = rows[0], rows[1]

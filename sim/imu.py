@@ -82,15 +82,17 @@ def crossing_noise_factor(samples: int, phases: int = 1000) -> float:
     1/n + xbar^2 / Sxx (the curvature the fit removes adds nothing at
     first order); averaged over ``phases`` uniform positions of the crossing.
     """
+    total = sum(crossing_noise_at(samples, (i + 0.5) / phases) ** 2 for i in range(phases))
+    return math.sqrt(total / phases)
+
+
+def crossing_noise_at(samples: int, frac: float) -> float:
+    """crossing_noise_factor for a crossing at ``frac`` between the last two samples."""
     if samples < 2:
         raise ValueError("a crossing needs at least 2 samples")
-    total = 0.0
-    for i in range(phases):
-        frac = (i + 0.5) / phases  # theta = 0 at this fraction between the last two samples
-        xs = [j - (samples - 2 + frac) for j in range(samples)]
-        mean = sum(xs) / samples
-        total += 1.0 / samples + mean * mean / sum((x - mean) ** 2 for x in xs)
-    return math.sqrt(total / phases)
+    xs = [j - (samples - 2 + frac) for j in range(samples)]
+    mean = sum(xs) / samples
+    return math.sqrt(1.0 / samples + mean * mean / sum((x - mean) ** 2 for x in xs))
 
 
 def apparent_tilt(theta: float, omega: float, alpha: float, r: float) -> float:

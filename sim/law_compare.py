@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from legswing.sim.imu import crossing_noise_factor
 from legswing.sim.linearize import box_bounds, with_bounds
 from legswing.sim.reference.params import Params
 from legswing.sim.rig import RIG_B_HI  # b <= 1 holds the rig's b (0.49-0.71)
@@ -253,7 +254,7 @@ class RigRow:
 def rig_settings() -> list[tuple[str, dict[str, float]]]:
     """The paper's rig controller, and the new laws with b bounds that hold the rig's b."""
     wide = {"b1_hi": RIG_B_HI}
-    r_sd = EVENT_NOISE * 0.05  # z = omega: the rig IMU's 0.05 rad/s at an interpolated crossing
+    r_sd = crossing_noise_factor(2) * 0.05  # z = omega: the rig IMU's 0.05 rad/s, interpolated
     kf = {"meas_filter": 1.0, "kf_r_sd": r_sd, "kf_q_sd": KF_Q_OVER_R * r_sd,
           "kf_gate": KF_GATE_SENSOR}
     return [
@@ -264,9 +265,6 @@ def rig_settings() -> list[tuple[str, dict[str, float]]]:
         ("rls-kf, b <= 1", {"law": 1.0, **wide, **kf}),
         ("rls-kf, b <= 1, box P0", {"law": 1.0, **wide, **kf, "rls_p0_shape": 1.0}),
     ]
-
-
-EVENT_NOISE = math.sqrt(2.0 / 3.0)  # omega noise at an interpolated crossing / per sample
 
 
 def _rig_trial(job: tuple[str, dict[str, float], float, int, float]) -> tuple[str, float, Any]:

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from legswing.host.analysis.replay import run
-from legswing.sim.imu import crossing_noise_factor
+from legswing.sim.imu import crossing_noise_at, crossing_noise_factor
 from legswing.sim.reference.event_detector import EventDetector, detector_update
 from legswing.sim.reference.params import Params, ParamStatus, param_values, validate
 from legswing.sim.synthetic import swinging_stream
@@ -86,16 +86,10 @@ def test_the_fit_averages_the_samples_noise_as_its_model_says() -> None:
             errors[n].append(got - true)
     sd = {n: float(np.std(e)) for n, e in errors.items()}
     # this fixture's crossing sits at 0.3 of the last step: the factors at that phase
-    expected = _factor_at(4, 0.3) / _factor_at(2, 0.3)
+    expected = crossing_noise_at(4, 0.3) / crossing_noise_at(2, 0.3)
     assert abs(sd[4] / sd[2] - expected) < 0.05, (sd, expected)
     assert sd[4] < 0.85 * sd[2]
     assert abs(float(np.mean(errors[4]))) < 3 * sd[4] / math.sqrt(3000)
-
-
-def _factor_at(samples: int, frac: float) -> float:
-    xs = [j - (samples - 2 + frac) for j in range(samples)]
-    mean = sum(xs) / samples
-    return math.sqrt(1.0 / samples + mean * mean / sum((x - mean) ** 2 for x in xs))
 
 
 def test_crossing_noise_factor() -> None:

@@ -126,9 +126,10 @@ RLS_FORGET = 0.98
 RLS_PROJ = RlsProj.COV
 # RLS starts from a covariance shaped by the box (rls_p0_shape = 1): the
 # first step after the +30 % start then moves c (wide bounds) and not b, the
-# band holds from swing 3 instead of 5 (median) and 4 % instead of 17 % of
-# runs leave it after swing 5 (docs/laws.md, the twin's start). Paper plant
-# only: on the rig twin the band moved either way (seeds 1-8, laws.md).
+# band holds from swing 3 instead of 5 (median) and 4.5 % instead of 18.5 %
+# of runs leave it after swing 5 (docs/laws.md, the twin's start). Paper
+# plant only: the rig's bounds are the paper's rig bounds with b widened by
+# hand, not a box's, and there the band moved either way (seeds 1-8).
 RLS_P0_SHAPE = RlsP0Shape.BOX
 
 
@@ -276,8 +277,9 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     p = dataclasses.replace(params, law=int(values["law"]), meas_filter=int(values["meas_filter"]))
     if law == "gradient":
         return p
-    if plant == "paper":
-        p = dataclasses.replace(_box_bounded(p), event_samples=EVENT_SAMPLES)
+    if plant == "paper":  # P0 is shaped by bounds from a stated box: the paper plant's
+        p = dataclasses.replace(_box_bounded(p), event_samples=EVENT_SAMPLES,
+                                rls_p0_shape=int(RLS_P0_SHAPE))
     else:  # the rig's b lies above the paper's bound 0.3
         p = dataclasses.replace(p, b1_hi=max(p.b1_hi, RIG_B_HI))
     omega0 = omega_of_z(p, 1, p.z0)
@@ -287,11 +289,7 @@ def _law_params(params: Params, law: str, plant: str, imu: ImuConfig) -> Params:
     p = dataclasses.replace(p, kf_r_sd=r_sd, kf_q_sd=KF_Q_OVER_R * r_sd, kf_gate=KF_GATE)
     if p.law != Law.RLS:
         return p
-    # The covariance is shaped by bounds from a stated box: the paper plant's.
-    # The rig's are the paper's rig bounds with b widened by hand (RIG_B_HI).
-    shape = RLS_P0_SHAPE if plant == "paper" else RlsP0Shape.IDENTITY
-    return dataclasses.replace(p, rls_forget=RLS_FORGET, rls_proj=int(RLS_PROJ),
-                               rls_p0_shape=int(shape))
+    return dataclasses.replace(p, rls_forget=RLS_FORGET, rls_proj=int(RLS_PROJ))
 
 
 class _Device:
