@@ -15,6 +15,7 @@
 #include "params_bind.hpp"
 #include "legswing/plant/event_loop.hpp"
 #include "legswing/plant/pendulum.hpp"
+#include "legswing/plant/tick_plant.hpp"
 #include "legswing/plant/trig.hpp"
 
 namespace py = pybind11;
@@ -144,6 +145,61 @@ py::tuple plant_interval(double inertia, double gravity_moment, double damping, 
   return py::make_tuple(r.omega, r.t);
 }
 
+// sim/plant_model.simulate_windows on the one plant: W windows, each from its
+// own state under its own torque (already delayed), one RK4 step of
+// dt * stride per stride samples under their mean (zero-order hold).
+// params: (7,) for all windows or (W, 7), in plant_model.PARAMETER_NAMES
+// order (inertia, gravity_moment, viscous, coulomb, angle_offset,
+// torque_delay, stiffness; the delay is the caller's). Returns theta and
+// omega at every stride-th sample, (W, N // stride + 1), column 0 the start.
+py::tuple plant_simulate_windows(F64 params, F64 theta0, F64 omega0, F64 torque, double dt,
+                                 double eps, int32_t stride) {
+  if (torque.ndim() != 2) throw std::invalid_argument("torque: shape (W, N)");
+  const py::ssize_t w = torque.shape(0), n_all = torque.shape(1);
+  const bool per_window = params.ndim() == 2;
+  if (!((params.ndim() == 1 && params.shape(0) == 7) ||
+        (per_window && params.shape(0) == w && params.shape(1) == 7))) {
+    throw std::invalid_argument("params: shape (7,) or (W, 7)");
+  }
+  if (theta0.size() != w || omega0.size() != w) throw std::invalid_argument("theta0, omega0: shape (W,)");
+  if (stride < 1) throw std::invalid_argument("stride must be >= 1");
+  if (!(dt > 0.0) || !(eps > 0.0)) throw std::invalid_argument("dt and eps must be > 0");
+  const py::ssize_t steps = n_all / stride;
+  py::array_t<double> th_out({w, steps + 1}), om_out({w, steps + 1});
+  {
+    const double* q = params.data();
+    const double* t0 = theta0.data();
+    const double* w0 = omega0.data();
+    const double* u = torque.data();
+    double* th = th_out.mutable_data();
+    double* om = om_out.mutable_data();
+    const double h = dt * static_cast<double>(stride);
+    const double inv_stride = 1.0 / static_cast<double>(stride);
+    py::gil_scoped_release release;
+    for (py::ssize_t j = 0; j < w; ++j) {
+      const double* r = q + (per_window ? 7 * j : 0);
+      const plant::PlantModel model = {r[0], r[1], r[2], r[3], eps, r[4], 0.0, r[6]};
+      plant::PlantState x = {t0[j], w0[j]};
+      double* th_row = th + j * (steps + 1);
+      double* om_row = om + j * (steps + 1);
+      const double* u_row = u + j * n_all;
+      th_row[0] = x.theta;
+      om_row[0] = x.omega;
+      for (py::ssize_t i = 0; i < steps; ++i) {
+        double held = u_row[i * stride];
+        if (stride > 1) {
+          for (int32_t k = 1; k < stride; ++k) held += u_row[i * stride + k];
+          held *= inv_stride;
+        }
+        x = plant::model_rk4_step(model, x, held, h);
+        th_row[i + 1] = x.theta;
+        om_row[i + 1] = x.omega;
+      }
+    }
+  }
+  return py::make_tuple(th_out, om_out);
+}
+
 F64 map_unary(F64 x, double (*f)(double)) {
   F64 y(x.request().shape);
   const double* src = x.data();
@@ -197,6 +253,22 @@ void bind_plant(py::module_& m) {
         "the plant's libm-free sine, elementwise");
   m.def("det_cos", [](F64 x) { return map_unary(x, plant::det_cos); },
         "the plant's libm-free cosine, elementwise");
+  m.def("det_tanh", [](F64 x) { return map_unary(x, plant::det_tanh); },
+        "the plant's libm-free tanh (its Coulomb friction), elementwise");
+  m.attr("PLANT_MAX_DELAY_TICKS") = plant::kMaxDelayTicks;
+  m.def("plant_simulate_windows", &plant_simulate_windows, py::arg("params"), py::arg("theta0"),
+        py::arg("omega0"), py::arg("torque"), py::arg("dt"), py::arg("eps"), py::arg("stride") = 1,
+        "sim.plant_model.simulate_windows on the C++ plant: (theta, omega), each (W, N // stride + 1)");
+  m.def("plant_model_rk4_step",
+        [](double inertia, double gravity_moment, double viscous, double coulomb, double eps,
+           double angle_offset, double stiffness, double theta, double omega, double torque,
+           double h) {
+          const plant::PlantModel p = {inertia, gravity_moment, viscous, coulomb, eps,
+                                       angle_offset, 0.0, stiffness};
+          const plant::PlantState y = plant::model_rk4_step(p, {theta, omega}, torque, h);
+          return py::make_tuple(y.theta, y.omega);
+        },
+        "one RK4 step of the one plant's model under a constant (delayed) torque");
   m.def("plant_rk4_step", [](double inertia, double gravity_moment, double damping,
                              double stiffness, double theta, double omega, double torque,
                              double h) {

@@ -87,6 +87,51 @@ class SihFirmware {
   sih::SihDevice device_;
 };
 
+// The SIH plant, drive and IMU model without the App: the one simulator
+// behind the twin's odrive target, whose firmware is the rig's (with the
+// motor-driver path) and runs in bindings/firmware.cpp. One tick, in the
+// SIH board's order: read_imu() (the state before the tick), the firmware
+// decides, step(motor torque) advances the plant unless it is held.
+class SihPlant {
+ public:
+  explicit SihPlant(const py::bytes& block) : setup_(setup_from(block)), imu_(setup_.sim.imu) {
+    const plant::Drive drive = {
+        setup_.app.gear_ratio * static_cast<double>(setup_.app.motor_sign), setup_.sim.motor_limit,
+        setup_.sim.one_way};
+    if (!plant_.configure(setup_.sim.model, drive, sih::kTickS, setup_.sim.substeps,
+                          {setup_.sim.theta0, setup_.sim.omega0})) {
+      throw py::value_error("SIH setup block: the plant is not valid");
+    }
+  }
+  py::tuple read_imu() {
+    const sih::ImuSample s = imu_.read(tick_, plant_.state().theta, plant_.state().omega);
+    return py::make_tuple(s.theta, s.omega, s.fresh);
+  }
+  py::tuple step(double motor_torque) {
+    if (!held_) plant_.step_motor(motor_torque);
+    ++tick_;
+    return py::make_tuple(plant_.state().theta, plant_.state().omega);
+  }
+  void release() {
+    if (held_) imu_.release(tick_);
+    held_ = false;
+  }
+  double joint_torque(double motor_torque) const {
+    return plant::drive_joint_torque(plant_.drive(), motor_torque);
+  }
+  double theta() const { return plant_.state().theta; }
+  double omega() const { return plant_.state().omega; }
+  uint32_t tick() const { return tick_; }
+  bool held() const { return held_; }
+
+ private:
+  sih::SihSetup setup_;
+  plant::TickPlant plant_;
+  sih::ImuModel imu_;
+  uint32_t tick_ = 0;
+  bool held_ = true;
+};
+
 }  // namespace
 
 void bind_sih(py::module_& m) {
@@ -115,6 +160,20 @@ void bind_sih(py::module_& m) {
         const sih::ImuSample s = m.read(tick, theta, omega);
         return py::make_tuple(s.theta, s.omega, s.fresh);
       });
+  py::class_<SihPlant>(m, "SihPlant",
+                       "The SIH plant, drive and IMU model from a setup block, without the App")
+      .def(py::init<const py::bytes&>(), py::arg("setup"))
+      .def("read_imu", &SihPlant::read_imu,
+           "this tick's IMU sample of the state before the tick -> (theta, omega, fresh)")
+      .def("step", &SihPlant::step, py::arg("motor_torque"),
+           "end the tick: the plant advances under this motor torque (unless held) -> (theta, omega)")
+      .def("release", &SihPlant::release, "the trial started: the plant swings from the next step")
+      .def("joint_torque", &SihPlant::joint_torque, py::arg("motor_torque"),
+           "the joint torque the drive delivers for this motor torque (N*m)")
+      .def_property_readonly("theta", &SihPlant::theta)
+      .def_property_readonly("omega", &SihPlant::omega)
+      .def_property_readonly("tick", &SihPlant::tick)
+      .def_property_readonly("held", &SihPlant::held);
   m.attr("SIH_FIRMWARE_VERSION") = sih::kSihFirmwareVersion;
   m.attr("SIH_SETUP_BYTES") = sih::kSetupBytes;
   m.def("sih_default_setup_valid", [] { return sih::sih_setup_valid(sih::default_sih_setup()); });

@@ -12,12 +12,13 @@ Torque is in the recording's units: motion alone cannot tell a torque gain
 from a common scale of I, G, c and tau_c, so all four are in those units
 (``torque_unit``, "N*m" when the recording is calibrated).
 
-The simulation is the one function :func:`simulate_windows`: fixed-step
-classical RK4 (the same scheme as :class:`legswing.sim.plant.TickPlant` and
-the C++ ``legswing_plant``) under a torque held over each sample (zero-order
-hold), vectorised over many windows at once for the fit. It is a Python
-stand-in: when the C++ plant gains Coulomb friction, the offset and the
-delay, this function is the one place to swap for it.
+The simulation is the one function :func:`simulate_windows`: the C++ plant
+(firmware/lib/legswing_plant, tick_plant.hpp: the one the SIH board and
+every twin run) through ``legswing._native.plant_simulate_windows``, fixed-step
+classical RK4 under a torque held over each sample (zero-order hold), over
+many windows at once for the fit. :func:`simulate_windows_reference` is the
+same integration in numpy (libm's sin and tanh): the tested reference of the
+binding, not used by the fit.
 
 ``plant.json`` (:func:`write_plant_json` / :func:`read_plant_json`)::
 
@@ -41,6 +42,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from legswing.sim.pendulum import Pendulum
 
 FORMAT = "legswing-plant/1"
 MODEL = "I theta'' = u(t - d) - c theta' - tau_c tanh(theta'/eps) - G sin(theta - theta0) - k theta"
@@ -74,6 +77,15 @@ class PlantParameters:
     angle_offset: float = 0.0  # theta0 (rad)
     torque_delay: float = 0.0  # d (s), >= 0
     stiffness: float = 0.0  # k (U/rad)
+
+    @classmethod
+    def of_pendulum(cls, p: Pendulum) -> PlantParameters:
+        """The paper's eq. (5) pendulum: no Coulomb friction, offset or delay."""
+        return cls(p.inertia, p.gravity_moment, p.damping, 0.0, 0.0, 0.0, p.stiffness)
+
+    def pendulum(self) -> Pendulum:
+        """The viscous and spring part as a :class:`Pendulum` (drops tau_c, theta0 and d)."""
+        return Pendulum(self.inertia, self.gravity_moment, self.viscous, self.stiffness)
 
     def as_array(self) -> np.ndarray:
         return np.array([getattr(self, n) for n in PARAMETER_NAMES], dtype=float)
@@ -115,7 +127,21 @@ def delayed_torque(torque: np.ndarray, delay_samples: float) -> np.ndarray:
 def simulate_windows(params: np.ndarray, theta0: np.ndarray, omega0: np.ndarray,
                      torque: np.ndarray, dt: float, eps: float = DEFAULT_COULOMB_SMOOTHING,
                      stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate W windows at once: RK4 under a torque held per sample.
+    """Integrate W windows at once on the C++ plant; the meaning of
+    :func:`simulate_windows_reference`, which documents the arguments."""
+    from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
+    th, om = _native.plant_simulate_windows(np.asarray(params, dtype=float), theta0, omega0,
+                                            torque, dt, eps, stride)
+    return np.asarray(th), np.asarray(om)
+
+
+def simulate_windows_reference(params: np.ndarray, theta0: np.ndarray, omega0: np.ndarray,
+                               torque: np.ndarray, dt: float,
+                               eps: float = DEFAULT_COULOMB_SMOOTHING,
+                               stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate W windows at once: RK4 under a torque held per sample (numpy, the
+    reference of :func:`simulate_windows`).
 
     ``params``: shape (7,) or (W, 7), columns in :data:`PARAMETER_NAMES` order
     (each window may have its own plant: the fit's Jacobian is one call);

@@ -42,8 +42,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
                         "gradient = the paper's law and bounds)")
     p.add_argument("--fixed", dest="adaptive", action="store_false",
                    help="non-adaptive controller (fixed a, b)")
-    p.add_argument("--plant", choices=PLANTS, default="paper",
-                   help="paper: Sec. 4.1 point mass (m 1.889, c 0.0889); rig: Sec. 4.2 bench")
+    p.add_argument("--plant", default="paper", metavar="{" + ",".join(PLANTS) + ",PLANT.json}",
+                   help="paper: Sec. 4.1 point mass (m 1.889, c 0.0889); rig: Sec. 4.2 bench; "
+                   "PLANT.json (`legswing fit`): the rig's drive and controller with that pendulum")
     p.add_argument("--mass", type=float, help="paper: pendulum mass (kg); rig: added mass (kg)")
     p.add_argument("--damping", type=float, help="viscous damping c (N*m*s/rad)")
     p.add_argument("--swings", type=int, default=20, help="full swings to run (default 20)")
@@ -53,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--target", choices=TARGETS, default="native",
                    help="native: the SIH firmware (C++ plant + IMU model) in the binding; qemu: "
                    "the same SIH image on QEMU's Cortex-M7 (same ticks.csv); odrive: the rig "
-                   "firmware with a byte-level simulated ODrive and the Python IMU model")
+                   "firmware with upstream's ODrive and the SIH plant and IMU model")
     p.add_argument("--noise", type=float,
                    help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
     p.add_argument("--imu-fault", choices=["none", "frozen", "noisy"], default="none",

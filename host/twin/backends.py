@@ -10,9 +10,9 @@ the first tick and returns the bytes it sent to the host:
 - ``odrive``: the rig firmware's App (``legswing._native.Firmware``) driving
   upstream ODrive fw-v0.5.6 built for the host
   (:mod:`legswing.host.twin.odrive_upstream`) over a UART at the baud rate,
-  stepped against ``TickPlant`` (in C++ through the binding) and the Python
-  IMU model (sim/imu.py): the motor-driver path, which the SIH builds
-  compile out.
+  stepped against the SIH plant, drive and IMU model of the same setup block
+  (``legswing._native.SihPlant``): the motor-driver path, which the SIH
+  builds compile out. One simulator behind every target.
 
 ``native`` and ``qemu`` run the same code from the same setup block, so the
 same options give the same bytes (docs/sih.md).
@@ -27,9 +27,7 @@ from legswing.host.target.build import TargetError
 from legswing.host.target.odrive_build import OdriveBuildError
 from legswing.host.twin.options import TARGETS, TwinError, TwinSetup
 from legswing.host.twin.qemu_device import QemuSihError
-from legswing.host.twin.sih_setup import SUBSTEPS, new_boot_id, pack_setup, twin_serial
-from legswing.sim.imu import ImuModel
-from legswing.sim.plant import TICK_S
+from legswing.host.twin.sih_setup import new_boot_id, pack_setup, twin_serial
 
 __all__ = ["TARGETS", "Backend", "BackendFactory", "NativeSih", "OdriveSim", "QemuSihBackend",
            "make_backend", "sih_block"]
@@ -98,8 +96,9 @@ def build_flags() -> str:
 
 
 def sih_block(setup: TwinSetup) -> bytes:
-    return pack_setup(setup.pendulum, setup.initial, setup.imu, setup.firmware_config,
+    return pack_setup(setup.plant, setup.initial, setup.imu, setup.firmware_config,
                       setup.one_way, setup.imu_fault, setup.imu_fault_delay_ticks,
+                      coulomb_smoothing=setup.coulomb_smoothing,
                       serial=twin_serial(), boot_id=new_boot_id())
 
 
@@ -154,7 +153,7 @@ class QemuSihBackend:
 
 
 class OdriveSim:
-    """Rig firmware + upstream's ODrive + TickPlant + the Python IMU model."""
+    """Rig firmware + upstream's ODrive + the SIH plant, drive and IMU model."""
 
     def __init__(self, setup: TwinSetup, build_flags: str) -> None:
         from legswing import _native  # type: ignore[attr-defined]  # compiled extension
@@ -167,18 +166,11 @@ class OdriveSim:
         self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
                                    build_flags=build_flags, serial=twin_serial(),
                                    boot_id=new_boot_id(), odrive=self.odrive)
-        cfg = self.fw.config()
-        self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])
-        self.one_way = setup.one_way
         self.odrive_error = setup.odrive_error
-        # The plant in C++ (legswing_plant: TickPlant's RK4 with the libm-free
-        # sine), one call per tick; verify does not depend on the plant's bits.
-        pend = setup.pendulum
-        self.plant = _native.TickPlant(pend.inertia, pend.gravity_moment, pend.damping,
-                                       pend.stiffness, *setup.initial, TICK_S, SUBSTEPS)
-        self.imu = ImuModel(setup.imu)
-        self.held = True  # the plant waits at its initial state until the trial starts
-        self.tick_count = 0
+        # The SIH board's plant, drive (gear, motor sign, one-way cable, motor
+        # limit) and IMU model from the same block; the firmware's gear and
+        # sign are the block's (both start from rig_config + firmware_config).
+        self.plant = _native.SihPlant(sih_block(setup))
         self.batch = 1
         self.rx_room = DEVICE_RX_BYTES
 
@@ -186,17 +178,11 @@ class OdriveSim:
         return int(self.fw.rx_waiting())
 
     def _tick(self, rx: bytes) -> bytes:
-        k = self.tick_count
-        sample = self.imu.read(k, self.plant.theta, self.plant.omega)
-        imu = (sample.theta, sample.omega) if sample.fresh else None
-        t_us = (1000 * (k + 1)) & 0xFFFFFFFF
-        tx, motor_torque, _sent = self.fw.tick(t_us, imu=imu, rx=rx, motor_error=self.odrive_error)
-        joint = self.gear * motor_torque
-        if self.one_way and joint < 0.0:
-            joint = 0.0  # a cable cannot push
-        if not self.held:
-            self.plant.step(joint)
-        self.tick_count += 1
+        theta, omega, fresh = self.plant.read_imu()
+        t_us = (1000 * (self.plant.tick + 1)) & 0xFFFFFFFF
+        tx, motor_torque, _sent = self.fw.tick(t_us, imu=(theta, omega) if fresh else None, rx=rx,
+                                               motor_error=self.odrive_error)
+        self.plant.step(motor_torque)
         return bytes(tx)
 
     def run(self, rx: bytes, ticks: int) -> bytes:
@@ -205,7 +191,7 @@ class OdriveSim:
         return b"".join(out)
 
     def release(self) -> None:
-        self.held = False
+        self.plant.release()
 
     def close(self) -> None:
         pass

@@ -14,16 +14,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from legswing.host.twin.sih_setup import IMU_FAULTS
+from legswing.host.twin.sih_setup import IMU_FAULTS, MAX_DELAY_S
 from legswing.sim.imu import ImuConfig
 from legswing.sim.law_preset import AUTO, TWIN_EVENT_SAMPLES, resolve_auto, twin_preset
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import RigConfig
+from legswing.sim.plant_model import (
+    DEFAULT_COULOMB_SMOOTHING,
+    PlantFileError,
+    PlantParameters,
+    read_plant_json,
+)
 from legswing.sim.reference.params import VARIANT_NAMES, Params, params_from_mapping, validate
 from legswing.sim.rig import rig_params
 
-PLANTS = ("paper", "rig")
+PLANTS = ("paper", "rig")  # the named plants; --plant also takes a plant.json (legswing fit)
 SPEEDS = ("max", "realtime")
 TARGETS = ("native", "qemu", "odrive")  # the device backends (backends.py)
 PAPER_MASS = 1.889  # kg, true plant of paper Sec. 4.1
@@ -62,7 +68,7 @@ class TwinError(RuntimeError):
 @dataclass(frozen=True)
 class TwinOptions:
     variant: str = "1Mo-1Me-1Ad"
-    plant: str = "paper"
+    plant: str = "paper"  # paper | rig | the path of a plant.json (the rig's drive with that pendulum)
     mass: float | None = None  # paper: pendulum mass m (kg); rig: added mass (kg)
     damping: float | None = None  # N*m*s/rad
     swings: int = 20
@@ -83,7 +89,7 @@ class TwinSetup:
 
     description: str
     params: Params
-    pendulum: Pendulum
+    plant: PlantParameters  # the pendulum (sim/plant_model.MODEL), torque in N*m at the joint
     initial: tuple[float, float]  # theta (rad), omega (rad/s) until the trial starts
     imu: ImuConfig
     firmware_config: dict[str, float]
@@ -91,12 +97,27 @@ class TwinSetup:
     odrive_error: int = 0  # axis error bits the simulated ODrive reports (odrive target; for tests)
     imu_fault: str = "none"  # sih_setup.IMU_FAULTS
     imu_fault_delay_ticks: int = 0  # ticks after the release
+    coulomb_smoothing: float = DEFAULT_COULOMB_SMOOTHING  # eps of tanh(theta'/eps) (rad/s)
+    preset_plant: str = "paper"  # whose law presets and bounds (law_preset.TWIN_PRESETS)
 
+    @property
+    def pendulum(self) -> Pendulum:
+        """The viscous and spring part of the plant (all of it for paper and rig)."""
+        return self.plant.pendulum()
+
+
+@dataclass(frozen=True)
+class _Plant:
+    """What --plant names: the pendulum, where it starts, and whose drive and controller."""
+
+    model: PlantParameters
+    coulomb_smoothing: float
+    initial: tuple[float, float]
+    rig_drive: bool  # the rig firmware's config (7:1, one-way) and controller, else the paper's
+    description: str
 
 
 def build_setup(opts: TwinOptions) -> TwinSetup:
-    if opts.plant not in PLANTS:
-        raise TwinError(f"unknown plant {opts.plant!r}; choose from {', '.join(PLANTS)}")
     if opts.variant not in VARIANT_NAMES:
         raise TwinError(f"unknown variant {opts.variant!r}; choose from {', '.join(VARIANT_NAMES)}")
     if opts.swings < 1:
@@ -122,30 +143,16 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
     imu = dataclasses.replace(base_imu, seed=opts.seed,
                               theta_noise_sd=base_imu.theta_noise_sd * noise,
                               omega_noise_sd=base_imu.omega_noise_sd * noise)
-    if opts.plant == "paper":
-        m = opts.mass if opts.mass is not None else PAPER_MASS
-        c = opts.damping if opts.damping is not None else PAPER_DAMPING
-        params = Params()
-        pendulum = Pendulum.point_mass(m, c, length=1.0)
-        # z = 0.5 m_hat l_hat^2 omega^2 at the bottom: +30 % energy is sqrt(1.3) x speed.
-        omega0 = math.sqrt(2.0 * params.z0 / (params.m_hat * params.l_hat * params.l_hat))
-        initial = (0.0, omega0 * math.sqrt(1.0 + PAPER_START_ERROR))
-        firmware_config = {"gear_ratio": 1.0, "motor_min": -100.0, "motor_max": 100.0}
-        one_way = False
-        description = f"paper pendulum m={m:g} kg, c={c:g} N*m*s/rad, l=1 m, start +30 %"
-    else:
-        rig = RigConfig()
-        rig = dataclasses.replace(rig, added_mass=opts.mass if opts.mass is not None else rig.added_mass,
-                                  damping=opts.damping if opts.damping is not None else rig.damping)
+    params = Params()
+    plant = _resolve_plant(opts, params)
+    if plant.rig_drive:
         params = rig_params(MotorConfig())
-        pendulum = rig.pendulum()
-        initial = (0.0, 0.0)
-        firmware_config = {}  # the firmware's own rig_config(): 7:1, one-way cable
-        one_way = True
-        description = (f"bench rig: 0.6 m bar + {rig.added_mass:g} kg, "
-                       f"damping {rig.damping:g} N*m*s/rad, start at rest")
+        firmware_config: dict[str, float] = {}  # the firmware's own rig_config(): 7:1, one-way cable
+    else:
+        firmware_config = {"gear_ratio": 1.0, "motor_min": -100.0, "motor_max": 100.0}
+    preset_plant = "rig" if plant.rig_drive else "paper"
     try:
-        preset = twin_preset(opts.law, opts.variant, opts.plant)
+        preset = twin_preset(opts.law, opts.variant, preset_plant)
     except ValueError as exc:
         raise TwinError(str(exc)) from None
     params = preset.apply(params, omega_noise_sd=imu.omega_noise_sd)
@@ -158,9 +165,87 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
     status = validate(params)
     if status != 0:
         raise TwinError(f"parameter set rejected: {status.name}")
-    return TwinSetup(description, params, pendulum, initial, imu, firmware_config, one_way,
-                     imu_fault=opts.imu_fault,
-                     imu_fault_delay_ticks=round(opts.imu_fault_after * 1000))
+    return TwinSetup(plant.description, params, plant.model, plant.initial, imu, firmware_config,
+                     one_way=plant.rig_drive, imu_fault=opts.imu_fault,
+                     imu_fault_delay_ticks=round(opts.imu_fault_after * 1000),
+                     coulomb_smoothing=plant.coulomb_smoothing, preset_plant=preset_plant)
+
+
+def _resolve_plant(opts: TwinOptions, params: Params) -> _Plant:
+    if opts.plant == "paper":
+        m = opts.mass if opts.mass is not None else PAPER_MASS
+        c = opts.damping if opts.damping is not None else PAPER_DAMPING
+        pendulum = Pendulum.point_mass(m, c, length=1.0)
+        # z = 0.5 m_hat l_hat^2 omega^2 at the bottom: +30 % energy is sqrt(1.3) x speed.
+        omega0 = math.sqrt(2.0 * params.z0 / (params.m_hat * params.l_hat * params.l_hat))
+        return _Plant(PlantParameters.of_pendulum(pendulum), DEFAULT_COULOMB_SMOOTHING,
+                      (0.0, omega0 * math.sqrt(1.0 + PAPER_START_ERROR)), False,
+                      f"paper pendulum m={m:g} kg, c={c:g} N*m*s/rad, l=1 m, start +30 %")
+    if opts.plant == "rig":
+        rig = RigConfig()
+        rig = dataclasses.replace(rig, added_mass=opts.mass if opts.mass is not None else rig.added_mass,
+                                  damping=opts.damping if opts.damping is not None else rig.damping)
+        return _Plant(PlantParameters.of_pendulum(rig.pendulum()), DEFAULT_COULOMB_SMOOTHING,
+                      (0.0, 0.0), True,
+                      f"bench rig: 0.6 m bar + {rig.added_mass:g} kg, "
+                      f"damping {rig.damping:g} N*m*s/rad, start at rest")
+    return _plant_file(opts)
+
+
+def _plant_file(opts: TwinOptions) -> _Plant:
+    """--plant PLANT.json: the rig's drive and controller with the fitted pendulum, at rest."""
+    path = Path(opts.plant)
+    where = f"--plant {opts.plant}"
+    if not path.is_file():
+        raise TwinError(f"unknown plant {opts.plant!r} (no such file): --plant takes "
+                        f"{', '.join(PLANTS)} or the path of a plant.json (`legswing fit` writes one)")
+    if opts.mass is not None or opts.damping is not None:
+        raise TwinError(f"{where}: --mass and --damping change the paper and rig plants; "
+                        "a plant.json gives its own numbers (edit a copy of it instead)")
+    try:
+        pf = read_plant_json(path)
+        model = pf.parameters_or_error()
+    except PlantFileError as exc:
+        raise TwinError(f"{where}: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TwinError(f"{where}: cannot read it ({exc})") from None
+    if pf.torque_unit != "N*m":
+        raise TwinError(f"{where}: torque is in {pf.torque_unit!r}, not N*m: motion alone "
+                        "cannot tell a torque gain from a common scale of I, G, c and tau_c, "
+                        "so the twin's drive (N*m) cannot push this plant; fit a recording "
+                        "with a calibrated torque")
+    if model.coulomb < 0.0:
+        raise TwinError(f"{where}: coulomb must be >= 0, got {model.coulomb:g}")
+    if model.torque_delay > MAX_DELAY_S:
+        raise TwinError(f"{where}: torque_delay {model.torque_delay:g} s is beyond the "
+                        f"simulated drive's {MAX_DELAY_S:g} s")
+    if not model.gravity_moment > 0.0:
+        raise TwinError(f"{where}: gravity_moment must be > 0 (a pendulum that hangs), "
+                        f"got {model.gravity_moment:g}")
+    theta_rest = rest_angle(model)
+    return _Plant(model, pf.coulomb_smoothing, (theta_rest, 0.0), True,
+                  f"plant {path.name}: I={model.inertia:.4g}, G={model.gravity_moment:.4g}, "
+                  f"c={model.viscous:.3g}, tau_c={model.coulomb:.3g}, "
+                  f"theta0={model.angle_offset:.3g} rad, d={model.torque_delay * 1e3:.3g} ms, "
+                  f"k={model.stiffness:.3g} (N*m units), the rig's drive, start at rest")
+
+
+def rest_angle(model: PlantParameters) -> float:
+    """Where the plant hangs at rest: G sin(theta - theta0) + k theta = 0 near theta0 (rad).
+
+    Newton from theta0, at most 50 steps; the root is unique near theta0 while k > -G.
+    """
+    theta = model.angle_offset
+    for _ in range(50):
+        f = model.gravity_moment * math.sin(theta - model.angle_offset) + model.stiffness * theta
+        df = model.gravity_moment * math.cos(theta - model.angle_offset) + model.stiffness
+        if df <= 0.0:
+            break
+        step = f / df
+        theta -= step
+        if abs(step) < 1e-15:
+            break
+    return theta
 
 
 

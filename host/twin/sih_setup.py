@@ -1,4 +1,4 @@
-"""The SIH setup block: what the SIH firmware simulates, as the 208 bytes it reads.
+"""The SIH setup block: what the SIH firmware simulates, as the 248 bytes it reads.
 
 One packer for both targets: ``--target native`` hands the block to
 ``legswing._native.SihFirmware`` and ``--target qemu`` sends it to the image
@@ -13,16 +13,17 @@ import os
 import struct
 
 from legswing.sim.imu import ImuConfig
-from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import TICK_S
+from legswing.sim.plant_model import DEFAULT_COULOMB_SMOOTHING, PlantParameters
 
 MAGIC = 0x5357534C  # "LSWS"
-VERSION = 4
-FORMAT = "<4I 6d 3d Q 4I 4d BbBbbBBx I I I I 32s 2I"
+VERSION = 5
+FORMAT = "<4I 6d 3d Q 4I 4d BbBbbBBx I I I I 32s 2I 5d"
 SIZE = struct.calcsize(FORMAT)
 EULER_AXES = ("pitch", "roll")  # setup_block.hpp: 0, 1
 IMU_FAULTS = ("none", "frozen", "noisy")  # imu_model.hpp ImuFault: 0, 1, 2
 SUBSTEPS = 10  # RK4 steps per tick, as sim/plant.py's TickPlant
+MAX_DELAY_S = 100 * TICK_S  # tick_plant.hpp kMaxDelayTicks
 
 # The firmware's rig_config() (firmware/lib/legswing_app/.../config.cpp): the
 # SIH image starts from it and the twin's firmware_config overrides keys.
@@ -48,12 +49,18 @@ def new_boot_id() -> int:
     return int.from_bytes(os.urandom(8), "little") or 1
 
 
-def pack_setup(pendulum: Pendulum, initial: tuple[float, float], imu: ImuConfig,
+def pack_setup(plant: PlantParameters, initial: tuple[float, float], imu: ImuConfig,
                firmware_config: dict[str, float], one_way: bool, imu_fault: str = "none",
-               imu_fault_delay_ticks: int = 0, *, serial: str = "", boot_id: int = 0) -> bytes:
-    """The block for this plant, initial state, IMU model and firmware configuration.
+               imu_fault_delay_ticks: int = 0, *,
+               coulomb_smoothing: float = DEFAULT_COULOMB_SMOOTHING,
+               motor_limit: float | None = None, serial: str = "", boot_id: int = 0) -> bytes:
+    """The block for this plant (torque in N*m at the joint), initial state, IMU model and
+    firmware configuration.
 
-    ``imu_fault`` (IMU_FAULTS) starts ``imu_fault_delay_ticks`` after the plant's release;
+    ``motor_limit`` is the most torque the simulated motor delivers (N*m at the
+    motor); None: the firmware's own motor range, so the motor never clips
+    what the firmware commands. ``imu_fault`` (IMU_FAULTS) starts
+    ``imu_fault_delay_ticks`` after the plant's release;
     ``serial`` and ``boot_id`` are what the firmware's Identity reply says it
     is ("" and 0: unknown).
     """
@@ -72,13 +79,17 @@ def pack_setup(pendulum: Pendulum, initial: tuple[float, float], imu: ImuConfig,
         raise ValueError(f"imu fault must be one of {', '.join(IMU_FAULTS)}")
     if not 0 <= imu_fault_delay_ticks <= 0xFFFFFFFF:
         raise ValueError("the imu fault delay must be 0 .. 2^32 - 1 ticks")
+    if not 0.0 <= plant.torque_delay <= MAX_DELAY_S:
+        raise ValueError(f"the torque delay must be 0 .. {MAX_DELAY_S:g} s, got {plant.torque_delay:g}")
+    if motor_limit is None:
+        motor_limit = max(abs(app["motor_min"]), abs(app["motor_max"]))
     ratio = 1.0 / (imu.rate_hz * TICK_S)
     period = max(1, round(ratio))
     if abs(ratio - period) > 1e-9:
         raise ValueError("the IMU rate must divide the tick rate (e.g. 100 Hz at 1 kHz)")
     block = struct.pack(
         FORMAT, MAGIC, VERSION, SIZE, 0,
-        pendulum.inertia, pendulum.gravity_moment, pendulum.damping, pendulum.stiffness,
+        plant.inertia, plant.gravity_moment, plant.viscous, plant.stiffness,
         initial[0], initial[1],
         imu.theta_noise_sd, imu.omega_noise_sd, imu.theta_bias, imu.seed & 0xFFFFFFFFFFFFFFFF,
         SUBSTEPS, period, imu.latency_ticks, int(one_way),
@@ -86,6 +97,7 @@ def pack_setup(pendulum: Pendulum, initial: tuple[float, float], imu: ImuConfig,
         int(app["theta_axis"]), int(app["theta_sign"]), int(app["omega_axis"]),
         int(app["omega_sign"]), int(app["motor_sign"]), EULER_AXES.index(imu.euler_axis),
         int(imu.quantise), int(app["motor_refresh_us"]), IMU_FAULTS.index(imu_fault),
-        imu_fault_delay_ticks, 0, raw_serial, boot_id >> 32, boot_id & 0xFFFFFFFF)
-    assert len(block) == SIZE == 208
+        imu_fault_delay_ticks, 0, raw_serial, boot_id >> 32, boot_id & 0xFFFFFFFF,
+        plant.coulomb, coulomb_smoothing, plant.angle_offset, plant.torque_delay, motor_limit)
+    assert len(block) == SIZE == 248
     return block

@@ -1,4 +1,4 @@
-// Deterministic sine and cosine for the plant: no libm.
+// Deterministic sine, cosine and tanh for the plant: no libm.
 //
 // The plant runs natively (glibc), in the Python binding and, later, on the
 // Cortex-M7 (newlib); libm's sin differs between those in the last bit, so
@@ -100,6 +100,68 @@ inline double det_cos(double x) {
     case 2: return -detail::kernel_cos(r);
     default: return detail::kernel_sin(r);
   }
+}
+
+// tanh, for the plant's smooth Coulomb friction tau_c tanh(omega / eps).
+//
+// tanh(|x|) = t / (t + 2) with t = expm1(2 |x|): no cancellation anywhere
+// (t >= 0), so the relative error is that of expm1 plus two roundings.
+// expm1(y) = 2^k (expm1(r) + 1) - 1 with y = k ln2 + r, |r| <= ln2 / 2
+// (Cody-Waite, ln2 split hi/lo as fdlibm's e_exp.c), expm1(r) from fdlibm's
+// exp rational form r + r c / (2 - c). Odd by construction; |x| >= 22 gives
+// +-1 (tanh is 1 within half an ulp there); NaN gives NaN, +-0 itself.
+// Within 3 ulp of glibc's tanh (tests/test_one_plant.py): expm1's ulp,
+// t + 2 and the division.
+namespace detail {
+
+constexpr double kLn2Hi = 6.93147180369123816490e-01;  // 32 bits: k * kLn2Hi exact for k < 2^20
+constexpr double kLn2Lo = 1.90821492927058770002e-10;
+constexpr double kInvLn2 = 1.44269504088896338700e+00;
+constexpr double kP1 = 1.66666666666666019037e-01;  // fdlibm e_exp.c
+constexpr double kP2 = -2.77777777770155933842e-03;
+constexpr double kP3 = 6.61375632143793436117e-05;
+constexpr double kP4 = -1.65339022054652515390e-06;
+constexpr double kP5 = 4.13813679705723846039e-08;
+constexpr double kTanhSaturate = 22.0;
+
+// expm1(r) for |r| <= ln2 / 2 (about 0.347).
+inline double expm1_reduced(double r) {
+  const double t = r * r;
+  const double c = r - t * (kP1 + t * (kP2 + t * (kP3 + t * (kP4 + t * kP5))));
+  return r + (r * c) / (2.0 - c);
+}
+
+// 2^k for 0 <= k <= 64, exactly: k doublings (bounded loop, no bit tricks).
+inline double pow2(int k) {
+  double p = 1.0;
+  for (int i = 0; i < k && i < 64; ++i) p *= 2.0;
+  return p;
+}
+
+// expm1(y) for 0 <= y <= 2 kTanhSaturate.
+inline double expm1_nonneg(double y) {
+  const int k = static_cast<int>(y * kInvLn2 + 0.5);  // round to nearest, y >= 0
+  const double dk = static_cast<double>(k);
+  const double r = (y - dk * kLn2Hi) - dk * kLn2Lo;
+  const double e = expm1_reduced(r);
+  if (k == 0) return e;
+  const double scale = pow2(k);
+  return scale * e + (scale - 1.0);
+}
+
+}  // namespace detail
+
+inline double det_tanh(double x) {
+  if (x != x || x == 0.0) return x;  // NaN; +-0 keeps its sign
+  const double ax = x < 0.0 ? -x : x;
+  double y;
+  if (ax >= detail::kTanhSaturate) {
+    y = 1.0;
+  } else {
+    const double t = detail::expm1_nonneg(2.0 * ax);
+    y = t / (t + 2.0);
+  }
+  return x < 0.0 ? -y : y;
 }
 
 }  // namespace plant

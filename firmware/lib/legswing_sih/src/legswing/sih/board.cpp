@@ -14,7 +14,7 @@ SihSetup default_sih_setup() {
   SihSetup s;
   // Pendulum.point_mass(m, c, length=1): I = m l l, G = m g l (sim/pendulum.py).
   const double m = 1.889, c = 0.0889, l = 1.0, g = 9.81;
-  s.sim.pendulum = {m * l * l, m * g * l, c, 0.0};
+  s.sim.model = plant::model_of({m * l * l, m * g * l, c, 0.0});
   // z = 0.5 m_hat l_hat^2 omega^2 at the bottom: +30 % energy is sqrt(1.3) x speed.
   const Params p = default_params();
   const double omega0 = det_sqrt(2.0 * p.z0 / (p.m_hat * p.l_hat * p.l_hat));
@@ -28,16 +28,14 @@ SihSetup default_sih_setup() {
   s.app.gear_ratio = 1.0;
   s.app.motor_min = -100.0;
   s.app.motor_max = 100.0;
+  s.sim.motor_limit = 100.0;  // the firmware's own limit: the motor never clips further
   s.device = app::DeviceId();  // unknown: the bare Teensy reports its own (main_sih.cpp)
   return s;
 }
 
 bool sih_setup_valid(const SihSetup& s) {
-  const plant::Pendulum& p = s.sim.pendulum;
-  if (!(finite(p.inertia) && p.inertia > 0.0 && finite(p.gravity_moment) && finite(p.damping) &&
-        finite(p.stiffness))) {
-    return false;
-  }
+  if (!plant::plant_model_valid(s.sim.model, kTickS)) return false;
+  if (!(finite(s.sim.motor_limit) && s.sim.motor_limit > 0.0)) return false;
   if (!finite(s.sim.theta0) || !finite(s.sim.omega0)) return false;
   if (s.sim.substeps < 1 || s.sim.substeps > kMaxSubsteps) return false;
   return imu_config_valid(s.sim.imu) && app::config_valid(s.app);
@@ -67,26 +65,30 @@ bool SihMotor::update(uint32_t, double motor_nm) {
 
 SihBoard::SihBoard(const SihSetup& setup)
     : setup_(setup),
-      x_{setup.sim.theta0, setup.sim.omega0},
-      imu_(setup_.sim.imu, setup_.app, x_),
+      plant_(),
+      imu_(setup_.sim.imu, setup_.app, plant_.state()),
       motor_(),
       tick_(0),
-      held_(true) {}
-
-double SihBoard::joint_torque() const {
-  const double gear = setup_.app.gear_ratio * static_cast<double>(setup_.app.motor_sign);
-  const double joint = gear * motor_.torque();
-  return setup_.sim.one_way && joint < 0.0 ? 0.0 : joint;
+      held_(true) {
+  // Valid by construction (decode_setup and default_sih_setup check it); an
+  // invalid one leaves the plant at rest at (0, 0) rather than undefined.
+  plant_.configure(setup_.sim.model, drive(), kTickS, setup_.sim.substeps,
+                   {setup_.sim.theta0, setup_.sim.omega0});
 }
+
+plant::Drive SihBoard::drive() const {
+  return {setup_.app.gear_ratio * static_cast<double>(setup_.app.motor_sign), setup_.sim.motor_limit,
+          setup_.sim.one_way};
+}
+
+double SihBoard::joint_torque() const { return plant::drive_joint_torque(plant_.drive(), motor_.torque()); }
 
 void SihBoard::end_tick(bool running) {
   if (held_) {
     held_ = !running;  // released by the tick that started the trial
     if (!held_) imu_.release(tick_ + 1);
   } else {
-    const double torque = joint_torque();
-    const double h = kTickS / static_cast<double>(setup_.sim.substeps);
-    for (uint32_t i = 0; i < setup_.sim.substeps; ++i) x_ = plant::rk4_step(setup_.sim.pendulum, x_, torque, h);
+    plant_.step_joint(joint_torque());
   }
   ++tick_;
 }

@@ -1,17 +1,18 @@
 // SIH (simulation in hardware): the pendulum and its sensor on the board.
 //
 // The firmware's App sees the usual hal.hpp interfaces; behind them the SIH
-// build puts the C++ plant (legswing_plant's RK4 step, TickPlant's order)
-// and the IMU model (imu_model.hpp), stepped once per 1 kHz tick, and a
+// build puts the C++ plant (legswing_plant's tick_plant.hpp: the one plant
+// model with its drive) and the IMU model (imu_model.hpp), stepped once per 1 kHz tick, and a
 // motor that hands the commanded torque straight to the plant. Nothing here
 // touches a UART to an ODrive: the SIH build has no motor output at all.
 //
 // One tick, in the order the twin steps its native device:
 //   1. App::tick: the IMU reads the plant's state before this tick,
 //      the core decides, the motor takes the torque;
-//   2. the plant advances one tick (substeps RK4 steps) under that torque,
-//      joint = gear_ratio * motor_sign * motor torque (a one-way cable
-//      cannot push).
+//   2. the plant advances one tick (substeps RK4 steps) under that torque
+//      through the drive: joint = gear_ratio * motor_sign * motor torque
+//      limited to +-motor_limit (a one-way cable cannot push), then the
+//      plant's torque delay.
 // The plant is held at its initial state until the first tick the core
 // runs a trial (the pendulum is released by the Start command, as the twin
 // releases it).
@@ -21,7 +22,7 @@
 
 #include "legswing/app/config.hpp"
 #include "legswing/app/hal.hpp"
-#include "legswing/plant/pendulum.hpp"
+#include "legswing/plant/tick_plant.hpp"
 #include "legswing/sih/imu_model.hpp"
 
 namespace legswing {
@@ -29,10 +30,11 @@ namespace sih {
 
 constexpr uint32_t kTickUs = 1000;
 constexpr double kTickS = 1e-3;
-constexpr uint32_t kMaxSubsteps = 1000;
+constexpr uint32_t kMaxSubsteps = plant::kMaxPlantSubsteps;
 
 struct SihConfig {
-  plant::Pendulum pendulum;
+  plant::PlantModel model;  ///< the pendulum (torque in N*m at the joint)
+  double motor_limit;       ///< |motor torque| the simulated motor delivers (N*m), > 0
   double theta0;       ///< initial angle (rad), held until the trial starts
   double omega0;       ///< initial speed (rad/s)
   uint32_t substeps;   ///< RK4 steps per tick, 1 .. kMaxSubsteps (TickPlant: 10)
@@ -54,8 +56,9 @@ struct SihSetup {
 // drive (gear 1, +-100 N*m).
 SihSetup default_sih_setup();
 
-// Inertia > 0, finite moments, substeps in range, IMU config valid, the
-// firmware configuration valid (app::config_valid).
+// The plant model valid (plant::plant_model_valid at 1 kHz), motor_limit > 0,
+// substeps in range, IMU config valid, the firmware configuration valid
+// (app::config_valid).
 bool sih_setup_valid(const SihSetup& s);
 
 class SihImu final : public app::Imu {
@@ -110,13 +113,15 @@ class SihBoard {
 
   uint32_t tick() const { return tick_; }
   uint32_t now_us() const { return kTickUs * (tick_ + 1); }  ///< this tick's timestamp (wraps)
-  const plant::PlantState& state() const { return x_; }
+  const plant::PlantState& state() const { return plant_.state(); }
   bool held() const { return held_; }
   double joint_torque() const;  ///< joint torque the plant gets from the motor (N*m)
 
  private:
+  plant::Drive drive() const;
+
   SihSetup setup_;
-  plant::PlantState x_;
+  plant::TickPlant plant_;
   SihImu imu_;
   SihMotor motor_;
   uint32_t tick_;

@@ -47,10 +47,10 @@ SetupStatus decode_setup(const uint8_t* data, size_t n, SihSetup* out) {
   }
   r.skip(4);
   SihSetup s;
-  s.sim.pendulum.inertia = r.f64();
-  s.sim.pendulum.gravity_moment = r.f64();
-  s.sim.pendulum.damping = r.f64();
-  s.sim.pendulum.stiffness = r.f64();
+  s.sim.model.inertia = r.f64();
+  s.sim.model.gravity_moment = r.f64();
+  s.sim.model.viscous = r.f64();
+  s.sim.model.stiffness = r.f64();
   s.sim.theta0 = r.f64();
   s.sim.omega0 = r.f64();
   s.sim.imu.theta_noise_sd = r.f64();
@@ -84,6 +84,11 @@ SetupStatus decode_setup(const uint8_t* data, size_t n, SihSetup* out) {
   r.str(s.device.serial, app::DeviceId::kSerialMax);
   s.device.boot_hi = r.u32();
   s.device.boot_lo = r.u32();
+  s.sim.model.coulomb = r.f64();
+  s.sim.model.coulomb_smoothing = r.f64();
+  s.sim.model.angle_offset = r.f64();
+  s.sim.model.torque_delay = r.f64();
+  s.sim.motor_limit = r.f64();
   if (one_way > 1 || quantise > 1 || fault > kImuFaultNoisy || !sih_setup_valid(s)) {
     return kSetupInvalid;
   }

@@ -1,10 +1,10 @@
 // The SIH setup as bytes: how the host hands one SihSetup to the QEMU image
 // (over its clock UART) and to the binding, through the same decoder.
-// Little-endian, 208 bytes; host/twin/sih_setup.py packs it (its struct
+// Little-endian, 248 bytes; host/twin/sih_setup.py packs it (its struct
 // format mirrors the field order below).
 //
-//   u32 magic "LSWS", u32 version, u32 size (208), u32 reserved
-//   f64 inertia, gravity_moment, damping, stiffness, theta0, omega0
+//   u32 magic "LSWS", u32 version, u32 size (248), u32 reserved
+//   f64 inertia, gravity_moment, viscous, stiffness, theta0, omega0 (initial state)
 //   f64 imu theta_noise_sd, omega_noise_sd, theta_bias
 //   u64 imu seed
 //   u32 substeps, imu period_ticks, imu latency_ticks, one_way (0/1)
@@ -14,7 +14,9 @@
 //   u32 motor_refresh_us, u32 imu fault (0 none, 1 frozen, 2 noisy),
 //   u32 imu fault delay (ticks after the release), u32 reserved
 //   char serial[32] (NUL-padded), u32 boot id high, u32 boot id low
-//   (version 3: the IMU fault; version 4: the Identity reply's serial and boot id)
+//   f64 coulomb, coulomb_smoothing, angle_offset, torque_delay, motor_limit
+//   (version 3: the IMU fault; version 4: the Identity reply's serial and boot
+//   id; version 5: the plant's Coulomb friction, offset, delay and the motor limit)
 #pragma once
 
 #include <stddef.h>
@@ -26,8 +28,8 @@ namespace legswing {
 namespace sih {
 
 constexpr uint32_t kSetupMagic = 0x5357534Cu;  // "LSWS"
-constexpr uint32_t kSetupVersion = 4;
-constexpr size_t kSetupBytes = 208;
+constexpr uint32_t kSetupVersion = 5;
+constexpr size_t kSetupBytes = 248;
 
 enum SetupStatus : uint8_t {
   kSetupOk = 0,
