@@ -24,16 +24,16 @@ from scipy.integrate import solve_ivp
 from legswing import _native
 from legswing.host.twin.options import TwinError, TwinOptions, build_setup
 from legswing.host.twin.sih_setup import pack_setup
+from legswing.host.twin.twin import run_twin
 from legswing.sim.imu import ImuConfig
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant_model import (
     DEFAULT_COULOMB_SMOOTHING,
-    PARAMETER_NAMES,
     PlantParameters,
-    plant_document,
     simulate_windows,
     simulate_windows_reference,
 )
+from tests.plant_files import FITTED, write_plant
 
 EPS = DEFAULT_COULOMB_SMOOTHING
 BASE = PlantParameters(inertia=0.1, gravity_moment=1.2)
@@ -170,21 +170,25 @@ def test_the_window_simulator_is_its_numpy_reference() -> None:
 # ---- the twin's --plant PLANT.json -------------------------------------------------------
 
 
-def write_plant(path: Path, unit: str = "N*m", **values: float | None) -> Path:
-    base = {"inertia": 0.1, "gravity_moment": 1.2, "viscous": 0.01, "coulomb": 0.01,
-            "angle_offset": 0.02, "torque_delay": 0.004, "stiffness": 0.0}
-    base.update(values)
-    doc = plant_document(base, {n: None for n in PARAMETER_NAMES}, EPS, torque_unit=unit)
-    path.write_text(json.dumps(doc))
-    return path
-
-
 def test_a_plant_json_is_the_rigs_drive_with_that_pendulum(tmp_path: Path) -> None:
     setup = build_setup(TwinOptions(plant=str(write_plant(tmp_path / "p.json"))))
-    assert setup.plant == PlantParameters(0.1, 1.2, 0.01, 0.01, 0.02, 0.004, 0.0)
+    assert setup.plant == PlantParameters(**FITTED)
     assert setup.one_way and setup.firmware_config == {} and setup.preset_plant == "rig"
-    assert setup.initial == (pytest.approx(0.02, abs=1e-15), 0.0)  # at rest where gravity hangs it
+    theta, omega = setup.initial  # at rest where gravity and the springs balance
+    assert omega == 0.0 and 0.0 < theta < FITTED["angle_offset"]
+    assert abs(1.2 * math.sin(theta - 0.02) + 0.05 * theta) < 1e-15
     assert setup.coulomb_smoothing == EPS
+
+
+@pytest.mark.parametrize("target", ["native", "odrive"])
+def test_a_twin_swings_a_fitted_plant(tmp_path: Path, target: str) -> None:
+    """Both device families run the one plant from the same block, and the run verifies."""
+    path = write_plant(tmp_path / "p.json")
+    res = run_twin(TwinOptions(plant=str(path), swings=2, seed=3, target=target), tmp_path)
+    assert res.verify_ok, res.verify_text
+    assert res.swings == 2
+    twin = json.loads((res.run / "twin.json").read_text())
+    assert twin["plant_model"] == {**FITTED, "coulomb_smoothing": EPS}
 
 
 @pytest.mark.parametrize(("values", "unit", "message"), [

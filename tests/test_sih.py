@@ -32,6 +32,7 @@ from legswing.host.twin.qemu_device import QEMU, QemuSih, QemuSihError
 from legswing.host.twin.twin import TwinOptions, build_setup, run_twin
 from legswing.host.wire import codec as P
 from tests.conftest import IN_CI
+from tests.plant_files import write_plant
 
 TOOLS = [TOOL_PREFIX + n for n in ("g++", "ar", "nm")] + [QEMU]
 
@@ -121,6 +122,21 @@ def test_qemu_twin_is_the_native_twin_byte_for_byte(tmp_path) -> None:
     assert rows > 5000
     assert a == b, "ticks.csv differs between --target native and --target qemu"
     print(f"\nSIH qemu vs native: ticks.csv {len(a)} bytes, {rows} rows, identical")
+
+
+def test_a_fitted_plant_is_the_same_bytes_on_the_cortex_m7(tmp_path) -> None:
+    """Every term of the one plant (det_tanh's Coulomb friction, the offset, a split-tick
+    delay, springs) and the rig's drive: native and QEMU give the same ticks.csv."""
+    _require_qemu()
+    plant = str(write_plant(tmp_path / "plant.json"))
+    opts = TwinOptions(swings=2, seed=6, plant=plant, target="native")
+    native = run_twin(opts, tmp_path / "native")
+    qemu = run_twin(TwinOptions(**{**opts.__dict__, "target": "qemu"}), tmp_path / "qemu")
+    assert native.verify_ok and qemu.verify_ok
+    assert native.swings == qemu.swings == 2
+    a = (native.run / "ticks.csv").read_bytes()
+    assert a.count(b"\n") > 2000
+    assert a == (qemu.run / "ticks.csv").read_bytes()
 
 
 @pytest.mark.parametrize("axis", ["pitch", "roll"])
