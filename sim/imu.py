@@ -22,6 +22,13 @@ datasheet evidence):
 
 Each fresh sample is the sensor's output ``latency_ticks`` ago plus seeded
 Gaussian noise: the same seed gives the same stream.
+
+The reference of the SIH IMU model (firmware/lib/legswing_sih, imu_model.hpp),
+which every twin target runs: the same steps in the same order with its own
+noise stream (tests/test_sih.py holds them equal without noise). This one
+stays for the Python tick loop, the golden traces' input streams and the
+gravity-reference study (``gravity_tau_s``, docs/bno055.md), which the C++
+model does not port.
 """
 
 from __future__ import annotations

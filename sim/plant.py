@@ -1,6 +1,11 @@
 """Deterministic tick-level plant: one 1 kHz control tick at a time.
 
-For the tick-level closed loop and the twin. The continuous model is the
+The Python reference of the tick plant: every twin runs the C++ one
+(firmware/lib/legswing_plant, tick_plant.hpp, docs/simulation.md "The one
+plant"), which for the paper's eq. (5) does these operations in this order
+(with the libm-free sine). ``TickPlant`` stays for the Python tick loop
+(sim/tick_loop.py), the golden traces' input streams and the tests. The
+continuous model is the
 same :class:`legswing.sim.pendulum.Pendulum` as the event-level simulation; here it
 is advanced by a fixed-step classical Runge-Kutta (RK4) with ``substeps``
 steps per tick under the torque held constant over the tick (zero-order

@@ -217,3 +217,13 @@ def test_plant_json_errors_on_the_command_line(tmp_path: Path) -> None:
         assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     with pytest.raises(TwinError, match="--mass and --damping"):
         build_setup(TwinOptions(plant=str(write_plant(tmp_path / "q.json")), mass=0.3))
+
+
+def test_the_served_twin_serves_a_fitted_plant(tmp_path: Path) -> None:
+    """``twin --serve --plant PLANT.json``: the same setup as the twin's, served in real time."""
+    from legswing.host.twin.serve import serve
+
+    path = str(write_plant(tmp_path / "p.json"))
+    assert serve(TwinOptions(plant=path), seconds=0.2) > 0
+    with pytest.raises(TwinError, match="did not identify stiffness"):
+        serve(TwinOptions(plant=str(write_plant(tmp_path / "q.json", stiffness=None))), seconds=0.2)

@@ -193,18 +193,20 @@ def _onset_to_fault(run: Path, after_s: float) -> tuple[float, bool]:
     return (int(c["t_us"][bit]) - onset_us) * 1e-6, torque_off  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize(("fault", "plant", "within_s"), [
+@pytest.mark.parametrize(("fault", "plant", "within_s", "target"), [
     # frozen: frozen_timeout after the last changed sample, which is at most
     # one 10 ms sample before the onset, plus the tick that sees it
-    ("frozen", "paper", Params().frozen_timeout + 0.011),
+    ("frozen", "paper", Params().frozen_timeout + 0.011, "native"),
     # noisy (10x the BNO055 model): 10-220 ms over 20 stream seeds
     # (docs/plausibility.md); this seed's run is deterministic
-    ("noisy", "rig", 0.3),
+    ("noisy", "rig", 0.3, "native"),
+    # the rig firmware beside upstream's ODrive reads the same SIH IMU model
+    ("frozen", "rig", Params().frozen_timeout + 0.011, "odrive"),
 ])
 def test_the_twin_with_a_sick_imu_faults_in_time_with_zero_torque(
-        fault: str, plant: str, within_s: float, tmp_path: Path) -> None:
+        fault: str, plant: str, within_s: float, target: str, tmp_path: Path) -> None:
     """The firmware's own SIH IMU model, injected fault (``legswing twin --imu-fault``)."""
-    opts = TwinOptions(plant=plant, swings=20, seed=1, imu_fault=fault)
+    opts = TwinOptions(plant=plant, swings=20, seed=1, imu_fault=fault, target=target)
     res = run_twin(opts, tmp_path)
     assert res.fault is not None and res.fault[0] & IMPLAUSIBLE
     assert res.verify_ok, res.verify_text
@@ -216,8 +218,6 @@ def test_the_twin_with_a_sick_imu_faults_in_time_with_zero_torque(
 def test_an_imu_fault_is_refused_where_it_cannot_be_injected() -> None:
     with pytest.raises(TwinError, match="choose from none, frozen, noisy"):
         build_setup(TwinOptions(imu_fault="stuck"))
-    with pytest.raises(TwinError, match="needs the SIH IMU model"):
-        build_setup(TwinOptions(imu_fault="frozen", target="odrive"))
     block = bytearray(sih_block(build_setup(TwinOptions(imu_fault="noisy"))))
     _native.SihFirmware(bytes(block))  # accepted as packed
     struct.pack_into("<I", block, 156, 3)  # the fault field: no such fault

@@ -58,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--noise", type=float,
                    help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
     p.add_argument("--imu-fault", choices=["none", "frozen", "noisy"], default="none",
-                   help="inject an IMU fault (native, qemu): frozen repeats the last reading "
+                   help="inject an IMU fault (every target): frozen repeats the last reading "
                    "as fresh, noisy draws 10x the BNO055 model's noise; the core's plausibility "
                    "check must fault the trial with zero torque (docs/plausibility.md)")
     p.add_argument("--imu-fault-after", type=float, default=5.0, metavar="S",

@@ -79,7 +79,7 @@ class TwinOptions:
     params: dict[str, Any] = field(default_factory=dict)  # overrides, by name
     law: str = DEFAULT_LAW  # auto or a law family (legswing.sim.law_preset)
     target: str = "native"  # native | qemu | odrive (backends.py)
-    imu_fault: str = "none"  # none | frozen | noisy: the SIH IMU's injected fault (imu_model.hpp)
+    imu_fault: str = "none"  # none | frozen | noisy: the SIH IMU's injected fault (imu_model.hpp), every target
     imu_fault_after: float = IMU_FAULT_AFTER_S  # s after the release the fault begins
 
 
@@ -132,8 +132,6 @@ def build_setup(opts: TwinOptions) -> TwinSetup:
             raise TwinError(f"{name} must be a finite number >= 0, got {value}")
     if opts.imu_fault not in IMU_FAULTS:
         raise TwinError(f"unknown IMU fault {opts.imu_fault!r}; choose from {', '.join(IMU_FAULTS)}")
-    if opts.imu_fault != "none" and opts.target == "odrive":
-        raise TwinError("--imu-fault needs the SIH IMU model: --target native or qemu")
     if not (math.isfinite(opts.imu_fault_after) and 0.0 <= opts.imu_fault_after <= 3600.0):
         raise TwinError(f"--imu-fault-after must be 0 .. 3600 s, got {opts.imu_fault_after}")
     if opts.mass is not None and opts.mass == 0.0 and opts.plant == "paper":
