@@ -1,5 +1,6 @@
 // Python binding of the portable plant (firmware/lib/legswing_plant): the
-// deterministic sine, one RK4 step, one interval of the event-to-event map
+// deterministic sine, cosine and tanh, one RK4 step of eq. (5) and of the one
+// plant, the fit's window simulator, one interval of the event-to-event map
 // (the linearisation's box bounds), and the batch runner of the native sweep
 // engine, which loops the firmware's own on_event against the RK4
 // pendulum over a table of runs with the GIL released.
@@ -145,7 +146,7 @@ py::tuple plant_interval(double inertia, double gravity_moment, double damping, 
   return py::make_tuple(r.omega, r.t);
 }
 
-// sim/plant_model.simulate_windows on the one plant: W windows, each from its
+// sim/plant_model.py simulate_windows on the one plant: W windows, each from its
 // own state under its own torque (already delayed), one RK4 step of
 // dt * stride per stride samples under their mean (zero-order hold).
 // params: (7,) for all windows or (W, 7), in plant_model.PARAMETER_NAMES
@@ -208,46 +209,9 @@ F64 map_unary(F64 x, double (*f)(double)) {
   return y;
 }
 
-// The twin's plant: sim.plant.TickPlant's interface, one call per tick.
-class TickPlant {
- public:
-  TickPlant(double inertia, double gravity_moment, double damping, double stiffness,
-            double theta, double omega, double dt, int substeps)
-      : p_{inertia, gravity_moment, damping, stiffness}, x_{theta, omega}, dt_(dt),
-        substeps_(substeps) {
-    if (!(inertia > 0.0) || !(dt > 0.0) || substeps < 1) {
-      throw std::invalid_argument("inertia and dt must be > 0, substeps >= 1");
-    }
-  }
-  py::tuple step(double torque) {
-    x_ = plant::tick_step(p_, x_, torque, dt_, substeps_);
-    ++ticks_;
-    return py::make_tuple(x_.theta, x_.omega);
-  }
-  double theta() const { return x_.theta; }
-  double omega() const { return x_.omega; }
-  int64_t ticks() const { return ticks_; }
-
- private:
-  plant::Pendulum p_;
-  plant::PlantState x_;
-  double dt_;
-  int substeps_;
-  int64_t ticks_ = 0;
-};
-
 }  // namespace
 
 void bind_plant(py::module_& m) {
-  py::class_<TickPlant>(m, "TickPlant")
-      .def(py::init<double, double, double, double, double, double, double, int>(),
-           py::arg("inertia"), py::arg("gravity_moment"), py::arg("damping"),
-           py::arg("stiffness"), py::arg("theta"), py::arg("omega"), py::arg("dt"),
-           py::arg("substeps"))
-      .def("step", &TickPlant::step, py::arg("torque"))
-      .def_property_readonly("theta", &TickPlant::theta)
-      .def_property_readonly("omega", &TickPlant::omega)
-      .def_property_readonly("ticks", &TickPlant::ticks);
   m.attr("TRIG_MAX_ARG") = plant::kTrigMaxArg;
   m.def("det_sin", [](F64 x) { return map_unary(x, plant::det_sin); },
         "the plant's libm-free sine, elementwise");

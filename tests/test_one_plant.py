@@ -112,7 +112,7 @@ def _run_sih_plant(block: bytes, motor: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("delay_ticks", [0.0, 3.0, 7.4])
 def test_the_tick_plant_delays_its_torque_by_d(delay_ticks: float) -> None:
-    """A torque step seen d later; a fractional d splits the tick (sim/plant_model.delayed_torque)."""
+    """A torque step seen d later; a fractional d splits the tick (sim/plant_model.py delayed_torque)."""
     dt = 1e-3
     p = dataclasses.replace(BASE, **TERMS["all"], torque_delay=delay_ticks * dt)
     motor = np.concatenate([np.zeros(100), np.full(400, 0.5), np.zeros(500)])

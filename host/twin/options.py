@@ -89,7 +89,7 @@ class TwinSetup:
 
     description: str
     params: Params
-    plant: PlantParameters  # the pendulum (sim/plant_model.MODEL), torque in N*m at the joint
+    plant: PlantParameters  # the pendulum (sim/plant_model.py MODEL), torque in N*m at the joint
     initial: tuple[float, float]  # theta (rad), omega (rad/s) until the trial starts
     imu: ImuConfig
     firmware_config: dict[str, float]

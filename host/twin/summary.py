@@ -104,7 +104,7 @@ def write_twin_json(run: Path, opts: TwinOptions, setup: TwinSetup, res: TwinRes
     data: dict[str, Any] = {
         "options": dataclasses.asdict(opts),
         "plant": setup.description,
-        # the simulated pendulum in plant.json's names (sim/plant_model.MODEL, N*m)
+        # the simulated pendulum in plant.json's names (sim/plant_model.py MODEL, N*m)
         "plant_model": {**dataclasses.asdict(setup.plant),
                         "coulomb_smoothing": setup.coulomb_smoothing},
         "initial_state": {"theta": setup.initial[0], "omega": setup.initial[1]},

@@ -72,7 +72,7 @@ void TickPlant::step_joint(double joint_torque) {
   double u = u_m;
   if (delay_frac_ != 0.0) {
     const double u_m1 = history_[(now - delay_whole_ - 1) % kHistory];
-    // sim/plant_model.delayed_torque: (1 - f) u[i-m] + f u[i-m-1].
+    // sim/plant_model.py delayed_torque: (1 - f) u[i-m] + f u[i-m-1].
     u = (1.0 - delay_frac_) * u_m + delay_frac_ * u_m1;
   }
   head_ = (head_ + 1) % kHistory;

@@ -8,7 +8,7 @@
 // torque is held over each tick (zero-order hold) and the delay d is
 // (m + f) ticks: tick i sees u[i-m] for the fraction 1 - f and u[i-m-1]
 // for f (the exact impulse of a held torque delayed by d; the same
-// definition as sim/plant_model.delayed_torque). Before the plant's first
+// definition as sim/plant_model.py delayed_torque). Before the plant's first
 // tick the torque was 0 (the pendulum is released with the motor off).
 //
 // The paper's pendulum (pendulum.hpp, eq. 5) is the special case
