@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -227,3 +228,22 @@ def test_the_served_twin_serves_a_fitted_plant(tmp_path: Path) -> None:
     assert serve(TwinOptions(plant=path), seconds=0.2) > 0
     with pytest.raises(TwinError, match="did not identify stiffness"):
         serve(TwinOptions(plant=str(write_plant(tmp_path / "q.json", stiffness=None))), seconds=0.2)
+
+
+@pytest.mark.parametrize(("offset", "value"), [
+    (208, -0.1),  # coulomb < 0
+    (216, 0.0),  # coulomb_smoothing must be > 0
+    (224, math.nan),  # angle_offset
+    (232, 0.2),  # torque_delay beyond kMaxDelayTicks (0.1 s)
+    (240, 0.0),  # motor_limit must be > 0
+])
+def test_a_bad_plant_in_a_setup_block_is_refused(offset: int, value: float) -> None:
+    """Setup block v5's plant fields (bytes 208..247) are validated by the board's decoder."""
+    block = bytearray(_block(dataclasses.replace(BASE, **TERMS["all"]), (0.0, 0.0)))
+    _native.SihFirmware(bytes(block))  # accepted as packed
+    _native.SihPlant(bytes(block))
+    struct.pack_into("<d", block, offset, value)
+    with pytest.raises(ValueError, match="not valid"):
+        _native.SihFirmware(bytes(block))
+    with pytest.raises(ValueError, match="not valid"):
+        _native.SihPlant(bytes(block))

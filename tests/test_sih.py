@@ -92,7 +92,7 @@ def test_the_image_has_no_odrive_driver_no_libm_and_no_soft_float() -> None:
     names = {line.split()[-1] for line in symbols.splitlines() if line.strip()}
     assert "legswing::sih::det_log(double)" in names  # the listing is demangled
     assert not [n for n in names if "Odrive" in n or "odrive" in n]
-    libm = {"sin", "cos", "log", "exp", "sqrt", "pow", "sinf", "logf", "sqrtf"}
+    libm = {"sin", "cos", "log", "exp", "sqrt", "pow", "sinf", "logf", "sqrtf", "tanh", "expm1"}
     assert not names & libm
     assert not [n for n in names if n.startswith("__aeabi_d") or n.startswith("__aeabi_f")]
 
