@@ -16,7 +16,7 @@ from legswing.host.wire import codec as P
 
 def telemetry_frames(n: int) -> list[bytes]:
     """COBS-encoded telemetry frames (without the 0x00) from the firmware binding."""
-    fw = _native.Firmware()
+    fw = _native.Firmware(odrive=None)  # telemetry only: no motor driver
     frames: list[bytes] = []
     k = 0
     while len(frames) < n:

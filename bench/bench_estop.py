@@ -3,9 +3,9 @@
 The firmware (the app loop compiled natively, ``_native.Firmware``) runs a
 trial on a small pendulum; once the ODrive applies torque, the host writes a
 flood of command frames and then one Estop, all at the same instant. The
-figure is the time from that write to the first tick after which the
-simulated ODrive (byte-level UART at 115200 baud) applies zero torque with the
-e-stop latched. Prints ``name: value unit`` lines.
+figure is the time from that write to the first tick after which upstream
+ODrive fw-v0.5.6 (built for the host, at 115200 baud behind the Teensy's
+191-byte Serial1 buffer) applies zero torque with the e-stop latched. Prints ``name: value unit`` lines.
 Run: ``python bench/bench_estop.py``.
 """
 
@@ -20,17 +20,20 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from legswing import _native  # noqa: E402
+from legswing.host.twin import odrive_upstream as up  # noqa: E402
 from legswing.host.wire import codec as P  # noqa: E402
 
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
 GIVE_UP_TICKS = 20000
+CONNECT_TICKS = 1000
 
 
 class Bench:
     """Firmware + pendulum (I = 1 kg m^2, m g l = 9.81 N m), 1 kHz ticks."""
 
     def __init__(self) -> None:
-        self.fw = _native.Firmware(TWO_WAY)
+        # Powered before the Teensy (its watchdog latched), a motor strong enough for TWO_WAY.
+        self.fw = _native.Firmware(TWO_WAY, odrive=up.powered_odrive(up.STRONG_MOTOR_SETUP))
         self.t_us = 1000
         self.k = 0
         self.theta = 0.0
@@ -63,7 +66,9 @@ def latency_ms(kind: str, n: int, phase: int) -> tuple[float, float]:
     """(host write -> ODrive at zero torque with the e-stop latched,
     Estop's last byte on the device -> e-stop latched in the core), in ms."""
     b = Bench()
-    for _ in range(150):  # the ODrive driver confirms closed loop
+    for _ in range(CONNECT_TICKS):  # the driver clears the latch and gets closed loop
+        if b.fw.odrive()["driver_ready"]:
+            break
         b.tick()
     b.tick(P.encode_frame(P.Start(), seq=1))
     for _ in range(50):

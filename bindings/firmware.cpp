@@ -1,14 +1,16 @@
 // The firmware loop (legswing::app::App) compiled natively, with simulated
-// IMU, host link, clock and ODrive behind the same interfaces the Teensy
-// uses: the twin's device. Time is simulated: every tick's timestamp comes
-// from Python. docs/protocol.md documents the Python API.
+// IMU, host link and clock behind the same interfaces the Teensy uses: the
+// twin's device. Time is simulated: every tick's timestamp comes from Python.
+// docs/protocol.md documents the Python API.
 //
-// The ODrive is simulated at the byte level: the firmware's real OdriveAscii
-// driver writes ASCII lines into a 64-byte UART transmit buffer that drains
-// at the configured baud rate (115200 -> 11.52 bytes/ms); the simulated
-// ODrive parses each complete line as the real one does (GCode checksum,
-// `c <axis> <torque>` parsed to a float32, `r axis0.error`,
-// `r axis0.current_state`), answers queries, and enforces its watchdog.
+// The motor side is one of two, chosen explicitly by the caller:
+// - upstream ODrive fw-v0.5.6 itself (odrive=UpstreamOdrive): the real
+//   OdriveAscii driver writes into the Teensy's Serial1 transmit buffer,
+//   which drains at the baud rate into upstream's UART server
+//   (bindings/odrive_upstream.hpp); its replies come back at the baud rate;
+// - no motor driver (odrive=None): the SIH image's motor (legswing_sih's
+//   SihMotor: always ready, the commanded torque at the ODrive's resolution,
+//   telemetry motor_state "simulated"), for tests of the host side only.
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -24,6 +26,7 @@
 #include "legswing/proto/cobs.hpp"
 #include "legswing/proto/crc16.hpp"
 #include "legswing/proto/frame.hpp"
+#include "legswing/sih/board.hpp"
 #include "odrive_upstream.hpp"
 
 namespace py = pybind11;
@@ -34,10 +37,6 @@ py::dict state_dict(const lsod_state& s);  // odrive_upstream.cpp
 }
 
 namespace {
-
-constexpr uint32_t kAxisErrorWatchdog = 0x800;  // ODrive 0.5.x AXIS_ERROR_WATCHDOG_TIMER_EXPIRED
-constexpr uint32_t kStateIdle = 1;
-constexpr uint32_t kStateClosedLoop = 8;
 
 class SimClock : public app::Clock {
  public:
@@ -96,10 +95,14 @@ class SimHostLink : public app::Link {
   }
 };
 
-// The Teensy's end of the UART to the ODrive.
+// The Teensy's end of the UART to the ODrive. Its transmit buffer is the
+// rig's: Serial1's own 64 bytes (SERIAL1_TX_BUFFER_SIZE in the Teensy 4 core)
+// plus the 128 that firmware/src/main.cpp adds with addMemoryForWrite, a ring
+// of 192 that holds at most 191 (HardwareSerial::availableForWrite), which
+// StreamLink::write checks before writing a line.
 class SimUart : public app::Link {
  public:
-  static constexpr size_t kTxCap = 64;  // Teensy 4 HardwareSerial transmit buffer
+  static constexpr size_t kTxCap = 191;
   std::deque<uint8_t> tx;               // waiting to go out on the wire
   std::deque<uint8_t> rx;               // received from the ODrive
   std::string log;                      // everything sent, for take_uart()
@@ -110,114 +113,6 @@ class SimUart : public app::Link {
     log.append(reinterpret_cast<const char*>(data), n);
     return true;
   }
-};
-
-uint8_t xor_sum(const std::string& s) {
-  uint8_t x = 0;
-  for (char c : s) x = static_cast<uint8_t>(x ^ static_cast<uint8_t>(c));
-  return x;
-}
-
-// The ODrive end: receives bytes at the baud rate, executes lines.
-class SimOdrive {
- public:
-  SimOdrive(SimUart& uart, uint32_t baud, uint32_t watchdog_us)
-      : uart_(uart), bytes_per_s_(baud / 10), watchdog_us_(watchdog_us) {}
-
-  uint32_t external_error = 0;  // set by Python each tick
-  double torque = 0.0;          // torque being applied (N*m, motor shaft)
-  uint32_t lines = 0;           // lines executed
-  uint32_t bad_lines = 0;       // dropped: checksum mismatch or unparsable
-  uint32_t torque_cmds = 0;
-  bool torque_cmd_this_tick = false;
-
-  uint32_t error() const { return external_error | latched_; }
-  uint32_t state() const { return error() != 0 ? kStateIdle : kStateClosedLoop; }
-  void clear() { latched_ = 0; }
-
-  void advance(uint32_t now_us) {
-    torque_cmd_this_tick = false;
-    const uint32_t dt = have_t_ ? now_us - t_ : 1000;
-    have_t_ = true;
-    t_ = now_us;
-    credit_ += static_cast<uint64_t>(dt) * bytes_per_s_;
-    while (credit_ >= 1000000 && !uart_.tx.empty()) {
-      credit_ -= 1000000;
-      const uint8_t b = uart_.tx.front();
-      uart_.tx.pop_front();
-      if (b == '\n') {
-        execute(line_, now_us);
-        line_.clear();
-      } else if (line_.size() < 255) {
-        line_.push_back(static_cast<char>(b));
-      }
-    }
-    if (uart_.tx.empty() && credit_ > 1000000) credit_ = 1000000;  // an idle line banks nothing
-    if (fed_ && now_us - last_feed_ > watchdog_us_) latched_ |= kAxisErrorWatchdog;
-    if (error() != 0) torque = 0.0;
-  }
-
- private:
-  void respond(const std::string& value, bool checksum) {
-    std::string out = value;
-    if (checksum) out += "*" + std::to_string(xor_sum(value));
-    out += "\r\n";
-    for (char c : out) uart_.rx.push_back(static_cast<uint8_t>(c));
-  }
-
-  void execute(std::string line, uint32_t now_us) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const size_t star = line.find('*');
-    const bool checksum = star != std::string::npos;
-    if (checksum) {
-      const std::string cs = line.substr(star + 1);
-      line = line.substr(0, star);
-      char* end = nullptr;
-      const unsigned long want = std::strtoul(cs.c_str(), &end, 10);
-      if (cs.empty() || *end != 0 || want != xor_sum(line)) {
-        ++bad_lines;
-        return;
-      }
-    }
-    ++lines;
-    if (line.rfind("c 0 ", 0) == 0) {
-      char* end = nullptr;
-      const double v = std::strtod(line.c_str() + 4, &end);
-      if (end == line.c_str() + 4) {
-        respond("invalid command format", checksum);
-        return;
-      }
-      feed(now_us);
-      ++torque_cmds;
-      torque_cmd_this_tick = true;
-      // The ODrive parses with sscanf("%f"): the torque it applies is a float32.
-      if (error() == 0) torque = static_cast<double>(static_cast<float>(v));
-    } else if (line == "u 0") {
-      feed(now_us);
-    } else if (line == "r axis0.error") {
-      respond(std::to_string(error()), checksum);
-    } else if (line == "r axis0.current_state") {
-      respond(std::to_string(state()), checksum);
-    } else {
-      respond("unknown command", checksum);
-    }
-  }
-
-  void feed(uint32_t now_us) {
-    fed_ = true;
-    last_feed_ = now_us;
-  }
-
-  SimUart& uart_;
-  uint64_t bytes_per_s_;
-  uint32_t watchdog_us_;
-  uint64_t credit_ = 0;  // byte * 1e6, the UART's sending allowance
-  bool have_t_ = false;
-  uint32_t t_ = 0;
-  bool fed_ = false;
-  uint32_t last_feed_ = 0;
-  uint32_t latched_ = 0;
-  std::string line_;
 };
 
 app::AppConfig config_from(const py::dict& d) {
@@ -272,25 +167,25 @@ class SimBoard : public app::Board {
   app::DeviceId id_;
 };
 
+// odrive=None or an UpstreamOdrive; anything else is refused.
+std::unique_ptr<legswing_bind::OdriveWire> wire_for(const py::object& odrive) {
+  if (odrive.is_none()) return nullptr;
+  return std::make_unique<legswing_bind::OdriveWire>(
+      odrive.cast<std::shared_ptr<legswing_bind::UpstreamOdrive>>());
+}
+
 class FirmwareSim {
  public:
   FirmwareSim(const py::dict& config, std::string firmware_version, std::string build_flags,
-              double watchdog_s, uint32_t baud, const std::string& serial, uint64_t boot_id,
-              const py::object& upstream)
+              const std::string& serial, uint64_t boot_id, const py::object& odrive)
       : version_(std::move(firmware_version)),
         flags_(std::move(build_flags)),
         config_(config_from(config)),
         board_(serial, boot_id),
+        wire_(wire_for(odrive)),
         odrive_(uart_, app::odrive_default_config(config_.motor_refresh_us)),
-        app_(imu_, odrive_, host_, clock_, config_, app::BuildInfo{version_.c_str(), flags_.c_str()},
-             &board_),
-        sim_odrive_(uart_, baud, static_cast<uint32_t>(watchdog_s * 1e6)) {
-    if (!(watchdog_s > 0.0 && watchdog_s < 4000.0)) throw py::value_error("watchdog_s out of range");
-    if (baud < 1200) throw py::value_error("baud below 1200");
-    if (!upstream.is_none()) {
-      wire_ = std::make_unique<legswing_bind::OdriveWire>(
-          upstream.cast<std::shared_ptr<legswing_bind::UpstreamOdrive>>());
-    }
+        app_(imu_, motor(), host_, clock_, config_,
+             app::BuildInfo{version_.c_str(), flags_.c_str()}, &board_) {
     app_.begin();
   }
 
@@ -301,9 +196,8 @@ class FirmwareSim {
       if (motor_error != 0 && motor_error != injected_) wire_->odrive().motor_fault(motor_error);
       injected_ = motor_error;
       wire_->advance(t_us, uart_.tx, uart_.rx);
-    } else {
-      sim_odrive_.external_error = motor_error;
-      sim_odrive_.advance(t_us);
+    } else if (motor_error != 0) {
+      throw py::value_error("motor_error needs an ODrive: Firmware(..., odrive=upstream_odrive())");
     }
     imu_.status = app::kImuNoSample;
     if (imu_error) {
@@ -330,14 +224,12 @@ class FirmwareSim {
     host_.refill();
     clock_.set(t_us, work_us);
     host_.tx.clear();
+    const uint32_t sent_before = motor().commands_sent();
     app_.tick(missed);
-    if (wire_) {
-      // Upstream does not tell when a `c` line ran: the third item is False.
-      return py::make_tuple(py::bytes(host_.tx), static_cast<double>(wire_->odrive().state().motor_torque),
-                            false);
-    }
-    return py::make_tuple(py::bytes(host_.tx), sim_odrive_.torque,
-                          sim_odrive_.torque_cmd_this_tick);
+    const bool sent = motor().commands_sent() != sent_before;
+    const double torque = wire_ ? static_cast<double>(wire_->odrive().state().motor_torque)
+                                : no_driver_.torque();
+    return py::make_tuple(py::bytes(host_.tx), torque, sent);
   }
 
   size_t rx_waiting() const { return host_.host_side.size(); }
@@ -362,8 +254,8 @@ class FirmwareSim {
     d["tx_dropped"] = c.tx_dropped;
     d["telemetry_sent"] = c.telemetry_sent;
     d["commands_applied"] = c.commands_applied;
-    d["motor_cmds"] = odrive_.commands_sent();
-    d["odrive_missed_replies"] = odrive_.missed_replies();
+    d["motor_cmds"] = motor().commands_sent();
+    d["odrive_missed_replies"] = wire_ ? odrive_.missed_replies() : 0u;
     return d;
   }
 
@@ -388,23 +280,13 @@ class FirmwareSim {
     return d;
   }
 
-  py::dict odrive() const {
-    if (wire_) {
-      py::dict d = legswing_bind::state_dict(wire_->odrive().state());
-      d["driver_ready"] = odrive_.ready();
-      d["driver_faulted"] = odrive_.faulted();
-      return d;
-    }
-    py::dict d;
-    d["torque"] = sim_odrive_.torque;
-    d["error"] = sim_odrive_.error();
-    d["state"] = sim_odrive_.state();
-    d["lines"] = sim_odrive_.lines;
-    d["bad_lines"] = sim_odrive_.bad_lines;
-    d["torque_cmds"] = sim_odrive_.torque_cmds;
+  // Upstream's axis0 and the driver's view of it; None without an ODrive.
+  py::object odrive() const {
+    if (!wire_) return py::none();
+    py::dict d = legswing_bind::state_dict(wire_->odrive().state());
     d["driver_ready"] = odrive_.ready();
     d["driver_faulted"] = odrive_.faulted();
-    return d;
+    return std::move(d);
   }
 
   py::bytes take_uart() {
@@ -414,8 +296,8 @@ class FirmwareSim {
   }
 
   void odrive_clear() {
-    if (wire_) wire_->odrive().clear_errors();
-    else sim_odrive_.clear();
+    if (!wire_) throw py::value_error("odrive_clear needs an ODrive: Firmware(..., odrive=...)");
+    wire_->odrive().clear_errors();
   }
   uint8_t mode() const { return app_.state().mode; }
   uint32_t errors() const { return app_.state().errors; }
@@ -423,6 +305,11 @@ class FirmwareSim {
   bool config_ok() const { return app_.config_ok(); }
 
  private:
+  app::Motor& motor() { return wire_ ? static_cast<app::Motor&>(odrive_) : no_driver_; }
+  const app::Motor& motor() const {
+    return wire_ ? static_cast<const app::Motor&>(odrive_) : no_driver_;
+  }
+
   std::string version_;
   std::string flags_;
   app::AppConfig config_;
@@ -431,11 +318,42 @@ class FirmwareSim {
   SimHostLink host_;
   SimUart uart_;
   SimBoard board_;
-  app::OdriveAscii odrive_;
+  std::unique_ptr<legswing_bind::OdriveWire> wire_;  // upstream's ODrive; null: no motor driver
+  app::OdriveAscii odrive_;                          // the driver, used only with wire_
+  sih::SihMotor no_driver_;
   app::App app_;
-  SimOdrive sim_odrive_;
-  std::unique_ptr<legswing_bind::OdriveWire> wire_;  // upstream's ODrive, when given
   uint32_t injected_ = 0;
+};
+
+// The firmware's ODrive driver alone on the UART to upstream's ODrive: what
+// App::tick does with the motor (one OdriveAscii::update per tick), with the
+// torque given by the caller, which the App's laws cannot change every tick
+// (bench/bench_odrive_poll.py).
+class DriverSim {
+ public:
+  DriverSim(const std::shared_ptr<legswing_bind::UpstreamOdrive>& odrive, uint32_t refresh_us)
+      : wire_(odrive), driver_(uart_, app::odrive_default_config(refresh_us)) {}
+
+  // One tick at t_us: the wire since the last tick, then the driver with this
+  // tick's torque; true if a torque line left.
+  bool tick(uint32_t t_us, double motor_nm) {
+    wire_.advance(t_us, uart_.tx, uart_.rx);
+    return driver_.update(t_us, motor_nm);
+  }
+  py::bytes take_uart() {
+    py::bytes out(uart_.log);
+    uart_.log.clear();
+    return out;
+  }
+  bool ready() const { return driver_.ready(); }
+  bool faulted() const { return driver_.faulted(); }
+  uint32_t missed_replies() const { return driver_.missed_replies(); }
+  uint32_t commands_sent() const { return driver_.commands_sent(); }
+
+ private:
+  SimUart uart_;
+  legswing_bind::OdriveWire wire_;
+  app::OdriveAscii driver_;
 };
 
 // Decode one frame (no delimiter) into its generated struct and encode it
@@ -470,17 +388,18 @@ py::tuple proto_reencode(const py::bytes& frame) {
 
 void bind_firmware(py::module_& m) {
   py::class_<FirmwareSim>(m, "Firmware",
-                          "The firmware loop with simulated IMU, USB link, clock and ODrive")
-      .def(py::init<const py::dict&, std::string, std::string, double, uint32_t,
-                    const std::string&, uint64_t, const py::object&>(),
+                          "The firmware loop with simulated IMU, USB link and clock; upstream's ODrive or none")
+      .def(py::init<const py::dict&, std::string, std::string, const std::string&, uint64_t,
+                    const py::object&>(),
            py::arg("config") = py::dict(), py::arg("firmware_version") = "legswing twin",
-           py::arg("build_flags") = "native", py::arg("watchdog_s") = 0.1,
-           py::arg("baud") = 115200, py::arg("serial") = "", py::arg("boot_id") = 0,
-           py::arg("odrive") = py::none())
+           py::arg("build_flags") = "native", py::arg("serial") = "", py::arg("boot_id") = 0,
+           py::kw_only(), py::arg("odrive"),
+           "odrive: an UpstreamOdrive on the UART (legswing.host.twin.odrive_upstream), or None "
+           "for no motor driver (the SIH image's motor; host-side tests only)")
       .def("tick", &FirmwareSim::tick, py::arg("t_us"), py::arg("imu") = py::none(),
            py::arg("rx") = py::bytes(), py::arg("imu_error") = false,
            py::arg("motor_error") = 0, py::arg("work_us") = 0, py::arg("missed") = 0,
-           "One 1 kHz tick -> (bytes to the host, ODrive torque (N*m), torque line executed)")
+           "One 1 kHz tick -> (bytes to the host, motor torque applied (N*m), a torque command left)")
       .def("rx_waiting", [](const FirmwareSim& f) { return f.rx_waiting(); },
            "host bytes not yet on the device (held back by USB flow control)")
       .def("params", &FirmwareSim::params)
@@ -493,6 +412,17 @@ void bind_firmware(py::module_& m) {
       .def_property_readonly("errors", &FirmwareSim::errors)
       .def_property_readonly("config_ok", &FirmwareSim::config_ok)
       .def("config", &FirmwareSim::config);
+  py::class_<DriverSim>(m, "OdriveDriver",
+                        "The firmware's OdriveAscii alone, on the UART to an UpstreamOdrive")
+      .def(py::init<const std::shared_ptr<legswing_bind::UpstreamOdrive>&, uint32_t>(),
+           py::arg("odrive"), py::arg("refresh_us") = 20000)
+      .def("tick", &DriverSim::tick, py::arg("t_us"), py::arg("motor_nm"),
+           "one 1 kHz tick: the wire, then the driver's update -> a torque line left")
+      .def("take_uart", &DriverSim::take_uart, "the ASCII sent to the ODrive since the last call")
+      .def_property_readonly("ready", &DriverSim::ready)
+      .def_property_readonly("faulted", &DriverSim::faulted)
+      .def_property_readonly("missed_replies", &DriverSim::missed_replies)
+      .def_property_readonly("commands_sent", &DriverSim::commands_sent);
   m.def("proto_reencode", &proto_reencode,
         "C++ decode + re-encode of one frame (no 0x00) -> (status, frame bytes)");
   m.def("proto_crc16", [](const py::bytes& b) {

@@ -1,9 +1,11 @@
 """The portable firmware loop (legswing::app::App) through its native binding.
 
-legswing._native.Firmware is the real App with simulated IMU, USB link, clock and
-a byte-level ODrive (bindings/firmware.cpp). These tests drive it tick by tick
-and read back only what a host would see: telemetry, replies and the torque
-the ODrive applies.
+legswing._native.Firmware is the real App with simulated IMU, USB link and
+clock (bindings/firmware.cpp), its OdriveAscii driver talking at the baud rate
+to upstream ODrive fw-v0.5.6 itself (host/twin/odrive_upstream.py), powered
+before the Teensy as on the rig; the tests of the host side alone run it with
+no motor driver. These tests drive it tick by tick and read back only what a
+host would see: telemetry, replies and the torque the ODrive applies.
 """
 
 from __future__ import annotations
@@ -14,13 +16,23 @@ from dataclasses import dataclass, field
 import pytest
 
 from legswing import _native
+from legswing.host.twin import odrive_upstream as up
 from legswing.host.wire import codec as p
 from legswing.sim.reference import core as ref
 from legswing.sim.reference.params import default_params, get_param
+from tests.odrive_upstream_fixture import require_upstream_odrive
 
 # A config whose motor can push both ways, so the test pendulum swings
 # under the paper's default (two-sided) torque limits.
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
+CONNECT_TICKS = 1000  # the driver clears the power-up latch and gets closed loop well within
+
+
+def odrive_firmware(config: dict | None = None, **kw: object) -> _native.Firmware:
+    """The firmware on upstream's ODrive, powered first (its watchdog latched), with a
+    motor strong enough for TWO_WAY (STRONG_MOTOR_SETUP: the clamp is 25 N*m)."""
+    require_upstream_odrive()
+    return _native.Firmware(config or {}, odrive=up.powered_odrive(up.STRONG_MOTOR_SETUP), **kw)
 
 
 @dataclass
@@ -56,6 +68,14 @@ class Rig:
         for _ in range(n):
             self.tick(**kw)
 
+    def connect(self) -> None:
+        """Tick until the driver has the ODrive in closed loop (no odrivetool step)."""
+        for _ in range(CONNECT_TICKS):
+            if self.fw.odrive()["driver_ready"]:
+                return
+            self.tick()
+        raise AssertionError(f"the driver never connected: {self.fw.odrive()}")
+
     def command(self, msg: p.Message) -> p.Message:
         """Send one command, tick until its reply arrives."""
         self.cmd_seq += 1
@@ -73,14 +93,19 @@ class Rig:
         return [m for m in self.msgs if isinstance(m, p.Telemetry)]
 
 
-def make_rig(config: dict | None = None, settle: int = 120) -> Rig:
-    rig = Rig(_native.Firmware(config or {}))
-    rig.run(settle)  # the ODrive driver confirms closed loop within ~100 ms
+def make_rig(config: dict | None = None) -> Rig:
+    rig = Rig(odrive_firmware(config))
+    rig.connect()
     return rig
 
 
+def host_rig(config: dict | None = None) -> Rig:
+    """No motor driver: for what only the host side sees."""
+    return Rig(_native.Firmware(config or {}, odrive=None))
+
+
 def test_identify_reports_versions():
-    rig = make_rig()
+    rig = host_rig()
     r = rig.command(p.Identify())
     assert isinstance(r, p.Identity)
     assert r.protocol_version == p.PROTOCOL_VERSION
@@ -90,7 +115,7 @@ def test_identify_reports_versions():
 
 
 def test_telemetry_at_200hz_with_every_tick():
-    rig = make_rig(settle=0)
+    rig = host_rig()
     rig.run(1000)
     tel = rig.telemetry()
     # one frame per 5 ticks of the 1 kHz loop (schema ticks_per_frame)
@@ -103,7 +128,7 @@ def test_telemetry_at_200hz_with_every_tick():
 
 
 def test_set_param_validated_and_rejected_changes_nothing():
-    rig = make_rig()
+    rig = host_rig()
     lam = p.param_id("lambda_a")
     r = rig.command(p.SetParam(id=lam, value=0.2))
     assert (r.status, r.value) == (p.ParamStatus.OK, 0.2)
@@ -139,10 +164,10 @@ def test_params_busy_while_running_and_variant_choice():
 
 
 def test_start_refused_until_odrive_confirms_closed_loop():
-    rig = Rig(_native.Firmware(TWO_WAY))
+    rig = Rig(odrive_firmware(TWO_WAY))
     r = rig.command(p.Start())  # first tick: no ODrive status reply yet
     assert r.status == p.CommandStatus.FAULTED and rig.fw.mode == p.Mode.IDLE
-    rig.run(120)
+    rig.connect()
     assert rig.command(p.Start()).status == p.CommandStatus.OK
 
 
@@ -247,7 +272,7 @@ def test_odrive_watchdog_fed_by_the_refresh():
 
 
 def test_overruns_and_loop_time():
-    rig = make_rig(settle=0)
+    rig = host_rig()
     rig.run(10, work_us=300)
     rig.tick(work_us=1500)  # a tick longer than the 1 ms period
     rig.tick(missed=2)  # two timer periods without a tick
@@ -258,7 +283,7 @@ def test_overruns_and_loop_time():
 
 
 def test_nack_unknown_type_bad_length_bad_version_change_nothing():
-    rig = make_rig()
+    rig = host_rig()
     before = (rig.fw.params(), rig.fw.mode, rig.fw.errors)
     r = rig.command(p.Ack(req_seq=1))  # a reply type sent to the device
     assert isinstance(r, p.Nack) and r.reason == p.NackReason.UNKNOWN_TYPE
@@ -281,7 +306,7 @@ def test_nack_unknown_type_bad_length_bad_version_change_nothing():
 
 
 def test_one_command_per_tick_none_lost():
-    rig = make_rig()
+    rig = host_rig()
     frames = b"".join(p.encode_frame(p.GetParam(id=i), seq=100 + i) for i in range(20))
     rig.tick(rx=frames)
     rig.run(25)
@@ -345,8 +370,7 @@ def _bits(x: float | int) -> int | str:
 
 @pytest.mark.parametrize("variant", ["1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad"])
 def test_log_replays_through_the_reference_exactly(variant):
-    rig = Rig(_native.Firmware(TWO_WAY))
-    rig.run(150)
+    rig = make_rig(TWO_WAY)
     assert rig.command(p.set_variant(variant)).status == 0
     assert rig.command(p.SetParam(id=p.param_id("alpha_theta"), value=0.5)).status == 0
     assert rig.command(p.Start()).status == 0

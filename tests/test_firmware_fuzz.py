@@ -63,9 +63,9 @@ def _snapshot(fw: _native.Firmware) -> tuple:
 @given(_inputs())
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_parser_survives_and_rejected_input_changes_nothing(data):
-    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0})
+    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0}, odrive=None)  # the parser only
     t = 1000
-    for i in range(150):  # boot: the ODrive driver confirms closed loop
+    for i in range(150):  # boot: a few IMU samples through the filter
         fw.tick(t, imu=(0.0, 0.0) if i % 10 == 0 else None)
         t += 1000
     before = _snapshot(fw)

@@ -14,19 +14,18 @@ import struct
 
 import pytest
 
-from legswing import _native
 from legswing.host.wire import codec as p
 from legswing.sim.reference.params import default_params, validate
-from tests.test_firmware import TWO_WAY, Rig
+from tests.test_firmware import TWO_WAY, Rig, odrive_firmware
 
 TIMEOUT_ID = p.param_id("host_timeout_s")
 LINK = p.ErrorBit.LINK
 
 
 def rig_with(serial: str = "bench-7", boot_id: int = 0x0123456789ABCDEF) -> Rig:
-    rig = Rig(_native.Firmware(TWO_WAY, serial=serial, boot_id=boot_id))
+    rig = Rig(odrive_firmware(TWO_WAY, serial=serial, boot_id=boot_id))
     rig.theta = 0.3
-    rig.run(120)  # the ODrive driver confirms closed loop
+    rig.connect()  # the driver has upstream's ODrive in closed loop
     return rig
 
 

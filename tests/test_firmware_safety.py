@@ -1,6 +1,7 @@
 """No accepted set_param sequence keeps torque on after the sensor dies.
 
-The real firmware loop (``_native.Firmware``) takes random set_param
+The real firmware loop (``_native.Firmware``, on upstream ODrive fw-v0.5.6
+built for the host) takes random set_param
 sequences (values at the table's bounds, beyond them, 1e300, tiny, random),
 keeps whatever it accepts, starts a trial on a small pendulum, and then the
 IMU stops delivering. Whatever was accepted, the torque is zero from
@@ -19,6 +20,7 @@ from hypothesis import strategies as st
 from legswing import _native
 from legswing.host.wire import codec as p
 from legswing.sim.reference.params import PARAM_IDS, PARAM_TABLE
+from tests.test_firmware import CONNECT_TICKS, odrive_firmware
 
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
 STALE_MAX_TICKS = int(PARAM_TABLE[PARAM_IDS["stale_timeout"]].max * 1000)  # 500
@@ -64,14 +66,20 @@ class Pendulum:
         self.t += 1000
         self.k += 1
 
+    def connect(self) -> None:
+        for _ in range(CONNECT_TICKS):  # the driver clears the latch and gets closed loop
+            if self.fw.odrive()["driver_ready"]:
+                return
+            self.tick()
+        raise AssertionError("the driver never connected")
+
 
 @given(_sets(), st.integers(0, 300))
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 def test_no_accepted_set_keeps_torque_on_after_the_imu_dies(sets, alive_ticks):
-    fw = _native.Firmware(TWO_WAY)
+    fw = odrive_firmware(TWO_WAY)
     rig = Pendulum(fw)
-    for _ in range(150):
-        rig.tick()
+    rig.connect()
     applied = fw.counters()["commands_applied"]
     for i, (pid, value) in enumerate(sets):
         rig.tick(p.encode_frame(p.SetParam(id=pid, value=value), seq=10 + i))
@@ -90,10 +98,9 @@ def test_no_accepted_set_keeps_torque_on_after_the_imu_dies(sets, alive_ticks):
 
 
 def test_the_attacks_1e300_values_are_refused():
-    fw = _native.Firmware(TWO_WAY)
+    fw = odrive_firmware(TWO_WAY)
     rig = Pendulum(fw)
-    for _ in range(150):
-        rig.tick()
+    rig.connect()
     dec = p.FrameDecoder()
     for i, name in enumerate(["t_s", "stale_timeout", "theta_max", "omega_max"]):
         out, _, _ = fw.tick(rig.t, rx=p.encode_frame(p.SetParam(id=PARAM_IDS[name], value=1e300),

@@ -20,7 +20,8 @@ class Device:
     """One firmware; ``answer(msg)`` -> the bytes of a few ticks after it arrives."""
 
     def __init__(self, serial: str, boot_id: int, version: str = "legswing twin") -> None:
-        self.fw = _native.Firmware(serial=serial, boot_id=boot_id, firmware_version=version)
+        self.fw = _native.Firmware(serial=serial, boot_id=boot_id, firmware_version=version,
+                                   odrive=None)  # identity only: no motor driver
         self.t_us = 1000
         self.seq = 0
 

@@ -147,7 +147,7 @@ def test_three_implementations_agree_bit_for_bit(stream_of) -> None:
 def test_firmware_loop_euler_through_180_degrees() -> None:
     # The whole loop: Euler angles from the (simulated) BNO055 going over the
     # top, mapped by map_imu, into the core; read back as the host does.
-    fw = _native.Firmware({})
+    fw = _native.Firmware({}, odrive=None)  # the IMU mapping only: no motor driver
     axis = fw.config()["theta_axis"]
     t_us, ticks, errors, modes = 1000, 0, [], []
     for k in range(int(TWO_PI / 0.004) + 500):

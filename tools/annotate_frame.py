@@ -96,7 +96,7 @@ def examples() -> tuple[bytes, bytes]:
     from legswing import _native  # type: ignore[attr-defined]
 
     command = p.encode_frame(p.SetParam(id=p.param_id("lambda_a"), value=0.2), seq=1)
-    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0})
+    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0}, odrive=None)
     dec = p.FrameDecoder()
     t = 1000
     for i in range(150):  # boot; tick 150 starts a frame and carries an IMU sample

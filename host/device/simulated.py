@@ -26,7 +26,7 @@ class NativeDevice:
                  period_s: float = 0.5, start_at: int = 100) -> None:
         from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
-        self.fw = _native.Firmware()
+        self.fw = _native.Firmware(odrive=None)  # host side only: no motor driver
         self.stream = swinging_stream(n_ticks, seed=seed, amplitude=amplitude,
                                       period_s=period_s, noise=0.002)
         self.k = 0
@@ -45,7 +45,7 @@ class NativeDevice:
             if self.k == self.start_at:
                 self.rx += P.encode_frame(P.Start(), seq=0xFFFFFFF0)
             rx, self.rx = bytes(self.rx), bytearray()
-            data, _torque, _line = self.fw.tick((1000 * (self.k + 1)) & 0xFFFFFFFF, imu=imu, rx=rx)
+            data, _torque, _sent = self.fw.tick((1000 * (self.k + 1)) & 0xFFFFFFFF, imu=imu, rx=rx)
             out += data
             self.k += 1
         return split_streams(bytes(out))

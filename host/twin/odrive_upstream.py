@@ -38,6 +38,14 @@ RIG_SETUP: dict[str, Any] = {
 # the Teensy's first line 0.71 s after a common power-up).
 ODRIVE_LEAD_S = 2.0
 
+# A stronger motor for the tests' pendulum (I = 1 kg m^2, m g l = 9.81 N m),
+# whose two-sided torques reach 20 N*m at the motor: with 1 N*m/A and 25 A
+# upstream's torque-mode clamp (current_lim x torque_constant) is 25 N*m, and
+# its torque-mode velocity limit (vel_gain 1/6 N*m per turn/s x vel_limit,
+# controller.cpp:388-394) 33 N*m at rest.
+STRONG_MOTOR_SETUP: dict[str, Any] = {"torque_constant": 1.0, "current_lim": 25.0,
+                                      "vel_limit": 200.0}
+
 AXIS_STATE_IDLE = 1
 AXIS_STATE_CLOSED_LOOP_CONTROL = 8
 AXIS_ERROR_WATCHDOG_TIMER_EXPIRED = 0x800
@@ -58,3 +66,14 @@ def upstream_odrive(setup: dict[str, Any] | None = None, reply_format: str = "0.
     from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
     return _native.UpstreamOdrive(str(library()), {**RIG_SETUP, **(setup or {})}, reply_format)
+
+
+def powered_odrive(setup: dict[str, Any] | None = None, lead_s: float = ODRIVE_LEAD_S) -> Any:
+    """An upstream ODrive that has been on for ``lead_s`` when its Teensy resets.
+
+    Past its DC calibration and with its power-up watchdog latch set, as on
+    the rig; the firmware's driver clears it and asks for closed loop.
+    """
+    odrive = upstream_odrive(setup)
+    odrive.step(int(lead_s * 1e6))
+    return odrive
