@@ -98,7 +98,7 @@ def test_torque_clamped_to_current_lim_times_torque_constant():
 def test_injected_motor_failure_disarms():
     od = up.upstream_odrive()
     _closed_loop(od)
-    od.motor_fault(0x1000)  # MOTOR_ERROR_DRV_FAULT
+    od.motor_fault(0x1000)  # MOTOR_ERROR_CURRENT_LIMIT_VIOLATION
     od.step(2000)
     s = od.state()
     assert not s["armed"] and s["state"] == up.AXIS_STATE_IDLE and s["error"] & 0x40  # MOTOR_FAILED
@@ -165,7 +165,7 @@ def test_a_watchdog_trip_after_connecting_is_a_fault():
     fw = _native.Firmware({}, odrive=od)
     _run(fw, 1500, 1000)
     assert fw.odrive()["driver_ready"]
-    od.motor_fault(0x1000)  # DRV fault: axis MOTOR_FAILED
+    od.motor_fault(0x1000)  # CURRENT_LIMIT_VIOLATION: axis MOTOR_FAILED
     _run(fw, 100, 1_600_000)
     assert fw.errors & p.ErrorBit.MOTOR and not fw.odrive()["driver_ready"]
 

@@ -29,7 +29,7 @@ RIG_SETUP: dict[str, Any] = {
     "control_mode": 1,  # CONTROL_MODE_TORQUE_CONTROL
     "input_mode": 1,  # INPUT_MODE_PASSTHROUGH
     "enable_torque_mode_vel_limit": True,
-    "vel_limit": 10.0,
+    "vel_limit": 16.0,  # turn/s: vel_gain x (vel_limit - speed) keeps 1 N*m to 10 turn/s
     "baud": 115200,
 }
 
