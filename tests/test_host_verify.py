@@ -107,11 +107,14 @@ def test_a_run_without_boot_or_start_is_not_a_pass(tmp_path: Path, capsys) -> No
 
 
 def test_a_start_the_firmware_refuses_before_the_core_is_not_a_mismatch(tmp_path: Path) -> None:
-    """The native firmware refuses Start until its ODrive reports closed loop
-    (about 100 ticks after boot): an app-level refusal, noted, not a core difference."""
+    """The native firmware refuses Start until upstream's ODrive reports closed loop
+    (about 130 ticks after boot): an app-level refusal, noted, not a core difference."""
+    from legswing.host.twin.odrive_upstream import powered_odrive
     from tests.host_device import NativeDevice
+    from tests.odrive_upstream_fixture import require_upstream_odrive
 
-    dev = NativeDevice(seed=3, start_at=5)  # far too early: refused
+    require_upstream_odrive()
+    dev = NativeDevice(seed=3, start_at=5, odrive=powered_odrive())  # far too early: refused
     stream = b"".join(dev.frame()[1] for _ in range(200))
     res = verify_run(record(stream, tmp_path))
     assert res.mismatch is None, res.mismatch.describe() if res.mismatch else ""

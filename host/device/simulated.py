@@ -10,6 +10,7 @@ what a logger would read from it; ``corrupt`` damages bytes at a rate.
 from __future__ import annotations
 
 import random
+from typing import Any
 
 from legswing.host.wire import codec as P
 from legswing.sim.synthetic import swinging_stream
@@ -20,13 +21,15 @@ class NativeDevice:
 
     Fed a synthetic swing as 100 Hz IMU samples (theta, omega); a Start is
     sent to it after 100 ticks, as a host would, so the stream has decisions.
+    With no motor driver (``odrive=None``, the bytes are the host's business)
+    unless given an upstream ODrive (``legswing.host.twin.odrive_upstream``).
     """
 
     def __init__(self, seed: int = 0, n_ticks: int = 400_000, amplitude: float = 0.8,
-                 period_s: float = 0.5, start_at: int = 100) -> None:
+                 period_s: float = 0.5, start_at: int = 100, odrive: Any = None) -> None:
         from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
-        self.fw = _native.Firmware(odrive=None)  # host side only: no motor driver
+        self.fw = _native.Firmware(odrive=odrive)
         self.stream = swinging_stream(n_ticks, seed=seed, amplitude=amplitude,
                                       period_s=period_s, noise=0.002)
         self.k = 0
