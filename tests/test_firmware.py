@@ -104,6 +104,21 @@ def host_rig(config: dict | None = None) -> Rig:
     return Rig(_native.Firmware(config or {}, odrive=None))
 
 
+def test_the_motor_side_is_chosen_explicitly():
+    # no hand-written ODrive to fall back on: upstream's, or no motor driver at all
+    with pytest.raises(TypeError):
+        _native.Firmware(TWO_WAY)
+    rig = host_rig()
+    rig.run(10)
+    assert rig.fw.odrive() is None and rig.fw.take_uart() == b""
+    assert rig.telemetry()[-1].motor_state == p.MotorState.SIMULATED
+    with pytest.raises(ValueError, match="needs an ODrive"):
+        rig.tick(motor_error=0x40)
+    rig = make_rig()
+    assert rig.telemetry()[-1].motor_state == p.MotorState.CLOSED_LOOP
+    assert rig.fw.odrive()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL  # upstream's own axis0
+
+
 def test_identify_reports_versions():
     rig = host_rig()
     r = rig.command(p.Identify())
