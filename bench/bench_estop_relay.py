@@ -1,9 +1,9 @@
 """E-stop delivery through the logger's relay under every adverse condition of issue 25.
 
 Each measurement is a fresh set-up: the twin's firmware (the rig build with
-its byte-level ODrive) in real time on a pty, ``legswing log`` as its own
+upstream's ODrive fw-v0.5.6 built for the host) in real time on a pty, ``legswing log`` as its own
 process on that pty, a trial swinging; then the condition is set up and one
-e-stop is sent through the relay. Delivered means: the simulated ODrive
+e-stop is sent through the relay. Delivered means: upstream's ODrive
 applies zero torque with the e-stop latched AND the sender got its Ack,
 both within 5 s. The latency is host wall time from the e-stop's write to
 the first tick after which the torque is zero.

@@ -5,7 +5,7 @@ pendulum, the pty and `legswing log` as its own process, as `legswing twin
 --speed realtime` does. Once the trial swings, F flood clients connect to
 the logger's relay and send GetParam frames as fast as it takes them; then
 this process sends one Estop through the relay. The figure is host wall time
-from that write to the first tick after which the simulated ODrive applies
+from that write to the first tick after which upstream's ODrive applies
 zero torque with the e-stop latched. Prints ``name: value unit`` lines.
 Run: ``python bench/bench_estop_twin.py [--floods 0,1,4] [--repeats 3]``.
 """
@@ -67,7 +67,7 @@ def one_run(floods: int) -> float:
         logger = LoggerProcess.start(port, Path(tmp) / "runs", opts)
         flooders: list[subprocess.Popen[str]] = []
         try:
-            # the rig firmware with its byte-level ODrive: the e-stop must reach the motor
+            # the rig firmware on upstream's ODrive: the e-stop must reach the motor
             dev = Device(T.make_backend(setup, "odrive"), master, True)
             fw = dev.backend.fw  # type: ignore[attr-defined]
             first = dev.next_frame(15.0)

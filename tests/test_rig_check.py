@@ -54,13 +54,13 @@ def test_a_wrong_theta_offset_fails_with_the_value_to_add(tmp_path: Path, capsys
 
 
 def test_an_armed_check_passes_in_closed_loop(tmp_path: Path, capsys) -> None:
-    # the rig twin's simulated ODrive enters closed loop, as the rig's must before a trial
+    # the rig twin's ODrive (upstream's) enters closed loop, as the rig's must before a trial
     code, out = _check(tmp_path, capsys, {}, "--armed")
     assert "PASS  ODrive: answers, closed loop" in out
 
 
 def test_an_odrive_axis_error_fails_with_its_fix(tmp_path: Path, capsys) -> None:
-    # the simulated ODrive answers its error query with a non-zero axis error
+    # an injected motor failure: upstream's ODrive answers its error query with MOTOR_FAILED
     code, out = _check(tmp_path, capsys, {}, odrive_error=0x40)
     assert code == 1
     assert "FAIL  ODrive: answers with an axis error" in out and "odrv0.axis0.error" in out

@@ -53,7 +53,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--target", choices=TARGETS, default="native",
                    help="native: the SIH firmware (C++ plant + IMU model) in the binding; qemu: "
                    "the same SIH image on QEMU's Cortex-M7 (same ticks.csv); odrive: the rig "
-                   "firmware with a byte-level simulated ODrive and the Python IMU model")
+                   "firmware on upstream ODrive fw-v0.5.6 built for the host, and the Python IMU model")
     p.add_argument("--noise", type=float,
                    help="IMU noise scale, 1 = the rig's BNO055 model (default 0.2 paper, 1 rig)")
     p.add_argument("--imu-fault", choices=["none", "frozen", "noisy"], default="none",

@@ -88,7 +88,7 @@ class TwinSetup:
     imu: ImuConfig
     firmware_config: dict[str, float]
     one_way: bool  # the cable can only pull
-    odrive_error: int = 0  # axis error bits the simulated ODrive reports (odrive target; for tests)
+    odrive_error: int = 0  # motor error bits injected into upstream's ODrive (odrive target; for tests)
     imu_fault: str = "none"  # sih_setup.IMU_FAULTS
     imu_fault_delay_ticks: int = 0  # ticks after the release
 

@@ -66,7 +66,7 @@ def serve(opts: TwinOptions, *, link: Path | None = None, stop: threading.Event 
         if link is not None:
             _claim_link(link, port)
         # A free swing needs a plant that moves without a trial: the rig firmware with
-        # its simulated ODrive ("odrive"); the SIH board releases its pendulum only at
+        # upstream's ODrive ("odrive"); the SIH board releases its pendulum only at
         # a Start, which it does by itself.
         target = "odrive" if free_swing else opts.target
         dev = _ServedDevice(make_backend(setup, target), master, realtime=True)
