@@ -13,6 +13,8 @@
 #include <pybind11/stl.h>
 
 #include <cstdlib>
+#include <cstdio>
+#include <utility>
 #include <deque>
 #include <memory>
 #include <string>
@@ -198,9 +200,30 @@ class SimOdrive {
       respond(std::to_string(error()), checksum);
     } else if (line == "r axis0.current_state") {
       respond(std::to_string(state()), checksum);
+    } else if (line.rfind("r ", 0) == 0 && !setting(line.substr(2)).empty()) {
+      respond(setting(line.substr(2)), checksum);
     } else {
       respond("unknown command", checksum);
     }
+  }
+
+  // The settings the driver reads at connect, as docs/rig.md sets them ("%f"
+  // for floats, as upstream prints them); "" for any other property.
+  std::string setting(const std::string& name) const {
+    char wd[32];
+    std::snprintf(wd, sizeof wd, "%f", static_cast<double>(watchdog_us_) * 1e-6);
+    const std::pair<const char*, std::string> table[] = {
+        {"fw_version_major", "0"}, {"fw_version_minor", "5"}, {"fw_version_revision", "6"},
+        {"axis0.motor.config.torque_constant", "0.030630"},
+        {"axis0.motor.config.current_lim", "35.000000"},
+        {"axis0.controller.config.control_mode", "1"}, {"axis0.controller.config.input_mode", "1"},
+        {"axis0.config.enable_watchdog", "1"}, {"axis0.config.watchdog_timeout", wd},
+        {"axis0.controller.config.enable_torque_mode_vel_limit", "1"},
+        {"axis0.controller.config.vel_limit", "10.000000"}};
+    for (const auto& e : table) {
+      if (name == e.first) return e.second;
+    }
+    return "";
   }
 
   void feed(uint32_t now_us) {
@@ -281,7 +304,7 @@ class FirmwareSim {
         flags_(std::move(build_flags)),
         config_(config_from(config)),
         board_(serial, boot_id),
-        odrive_(uart_, app::odrive_default_config(config_.motor_refresh_us)),
+        odrive_(uart_, app::odrive_default_config(config_.motor_refresh_us, config_.motor_max)),
         app_(imu_, odrive_, host_, clock_, config_, app::BuildInfo{version_.c_str(), flags_.c_str()},
              &board_),
         sim_odrive_(uart_, baud, static_cast<uint32_t>(watchdog_s * 1e6)) {

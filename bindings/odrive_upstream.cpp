@@ -74,6 +74,21 @@ UpstreamOdrive::~UpstreamOdrive() {
   // about 0.6 MB, mapped until the process ends.
 }
 
+void UpstreamOdrive::rx(const uint8_t* data, size_t n) {
+  if (format_ != ReplyFormat::k056) {
+    for (size_t i = 0; i < n; ++i) {
+      const char c = static_cast<char>(data[i]);
+      if (c == '\n' || c == '\r' || c == '!') {
+        if (rx_line_.rfind("r fw_version_revision", 0) == 0) revision_next_ = true;
+        rx_line_.clear();
+      } else if (rx_line_.size() < 64) {
+        rx_line_.push_back(c);
+      }
+    }
+  }
+  rx_(data, n);
+}
+
 void UpstreamOdrive::tx(std::deque<uint8_t>& out) {
   uint8_t buf[256];
   for (size_t n; (n = tx_(buf, sizeof buf)) > 0;) {
@@ -95,6 +110,10 @@ void UpstreamOdrive::reformat(std::deque<uint8_t>& out) {
   const size_t star = body.find('*');
   std::string value = body.substr(0, star);
   const bool whole = !value.empty() && value.find_first_not_of("0123456789") == std::string::npos;
+  if (whole && revision_next_) {
+    value = format_ == ReplyFormat::k053 ? "3" : "2";
+    revision_next_ = false;
+  }
   std::string text = value;
   if (whole) text += "d";
   if (star != std::string::npos) {

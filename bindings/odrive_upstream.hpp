@@ -17,7 +17,8 @@ namespace legswing_bind {
 // 0.5.1-0.5.3 printed enum values with a 'd' suffix ("2048d*106", fixed in
 // 0.5.4: CHANGELOG.md), and 0.5.2 sent no line end after a checksum
 // (upstream issue #596, fixed in 0.5.3). Emulated on 0.5.6's replies: every
-// whole-number reply is taken as an enum (legswing queries only enums).
+// whole-number reply is taken as an enum, and `r fw_version_revision` is
+// answered with the emulated release's own (3 or 2).
 enum class ReplyFormat { k056, k053, k052 };
 
 // One simulated ODrive: a private copy of the library (upstream keeps its
@@ -30,7 +31,7 @@ class UpstreamOdrive {
   UpstreamOdrive(const UpstreamOdrive&) = delete;
   UpstreamOdrive& operator=(const UpstreamOdrive&) = delete;
 
-  void rx(const uint8_t* data, size_t n) { rx_(data, n); }
+  void rx(const uint8_t* data, size_t n);
   void step(uint32_t us) { step_(us); }
   // Reply bytes, in `format` (whole lines only unless 0.5.6).
   void tx(std::deque<uint8_t>& out);
@@ -49,6 +50,8 @@ class UpstreamOdrive {
   uint32_t baud_;
   ReplyFormat format_;
   std::string line_;  // a reply line not yet complete (older formats)
+  std::string rx_line_;     // the line arriving (older formats)
+  bool revision_next_ = false;  // the next reply answers `r fw_version_revision`
   void (*rx_)(const uint8_t*, size_t) = nullptr;
   void (*step_)(uint32_t) = nullptr;
   size_t (*tx_)(uint8_t*, size_t) = nullptr;

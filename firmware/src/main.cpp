@@ -47,7 +47,8 @@ teensy::StreamLink host(Serial);       // USB serial; the baud rate is ignored
 teensy::StreamLink odrive_uart(Serial1);
 const AppConfig kConfig = rig_config();  // axes, signs, 7:1 gearing, one-way cable
 OdriveAscii odrive(odrive_uart,                                         // UART to the ODrive
-                   odrive_default_config(kConfig.motor_refresh_us));    // axis 0, checksums
+                   odrive_default_config(kConfig.motor_refresh_us,  // axis 0, checksums
+                                         kConfig.motor_max));
 App app(bno055,    // Imu
         odrive,    // Motor
         host,      // Link to the host

@@ -51,6 +51,9 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("motor_state", "i"),  # MotorState: 0 silent, 1 idle, 2 closed loop, 3 axis error, 4 other, 5 simulated
     ("motor_torque", "f"),  # last ODrive torque command (N*m at the motor shaft)
     ("motor_cmds", "i"),  # ODrive torque commands since boot
+    ("motor_asked", "f"),  # motor torque the firmware asked of the driver (N*m, motor shaft)
+    ("motor_cap", "f"),  # the driver's cap: min(motor_max, current_lim x torque_constant); 0 unread
+    ("motor_reason", "i"),  # OdriveReason: why the driver cannot arm (0 = it can)
     ("loop_max_us", "i"),  # longest tick since the previous frame (us)
     ("overruns", "i"),  # overrun or missed ticks since boot
     ("imu_samples", "i"),  # fresh IMU samples since boot

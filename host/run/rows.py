@@ -76,6 +76,9 @@ def _fill(msg: P.Telemetry, rows: dict[int, list[Cell]], n: int) -> None:
         last[_I["motor_state"]] = msg.motor_state
         last[_I["motor_torque"]] = msg.motor_torque
         last[_I["motor_cmds"]] = msg.motor_cmds
+        last[_I["motor_asked"]] = msg.motor_asked
+        last[_I["motor_cap"]] = msg.motor_cap
+        last[_I["motor_reason"]] = msg.motor_reason
         last[_I["loop_max_us"]] = msg.loop_max_us
         last[_I["overruns"]] = msg.overruns
         last[_I["imu_samples"]] = msg.imu_samples

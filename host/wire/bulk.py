@@ -40,7 +40,7 @@ from legswing.host.wire.codec import (
 )
 
 _TICK = "IddBI"  # t_us, theta, omega, fresh, hw_faults: the CSV's own order
-_SNAPSHOT = "dd3d3d3dddBIBBdIIIIIIIIII"
+_SNAPSHOT = "dd3d3d3dddBIBBdddBIIIIIIIIII"
 # header | 5 ticks | n_cmds = 0 | n_decisions = 0 | snapshot | crc
 _PLAIN = struct.Struct("<BBII" + _TICK * TICKS_PER_FRAME + "BB" + _SNAPSHOT + "H")
 PLAIN_SIZE = _PLAIN.size
@@ -59,7 +59,8 @@ PLAIN_DTYPE = np.dtype(
      ("theta_f", "<f8"), ("omega_f", "<f8"), ("a", "<f8", (3,)), ("b", "<f8", (3,)),
      ("c", "<f8", (3,)), ("u_cmd", "<f8"), ("u_applied", "<f8"), ("mode", "u1"),
      ("errors", "<u4"), ("app_flags", "u1"), ("motor_state", "u1"),
-     ("motor_torque", "<f8")]
+     ("motor_torque", "<f8"), ("motor_asked", "<f8"), ("motor_cap", "<f8"),
+     ("motor_reason", "u1")]
     + [(name, "<u4") for name in _U4] + [("crc", "<u2")])
 assert PLAIN_DTYPE.itemsize == PLAIN_SIZE
 
@@ -92,7 +93,7 @@ def plain_of(msg: Telemetry) -> PlainTelemetry:
         values += (t.t_us, t.theta, t.omega, t.fresh, t.hw_faults)
     values += (0, 0, msg.theta_f, msg.omega_f, *msg.a, *msg.b, *msg.c, msg.u_cmd, msg.u_applied,
                msg.mode, msg.errors, msg.app_flags, msg.motor_state, msg.motor_torque,
-               msg.motor_cmds, msg.loop_max_us, msg.loop_max_total_us, msg.overruns,
+               msg.motor_asked, msg.motor_cap, msg.motor_reason, msg.motor_cmds, msg.loop_max_us, msg.loop_max_total_us, msg.overruns,
                msg.imu_samples, msg.imu_errors, msg.rx_frames, msg.rx_errors, msg.tx_dropped,
                msg.rx_dropped, 0)
     return PlainTelemetry(_PLAIN.pack(*values), msg.seq)

@@ -19,8 +19,9 @@ bool str_eq(const char* a, uint8_t n, const char* b) {
 
 void test_torque_format_and_quantisation() {
   char buf[32];
-  // "c 0 0.0000": XOR of its bytes is 77 (computed by hand: the ODrive's rule)
-  CHECK(str_eq(buf, format_torque_command(buf, sizeof buf, 0, 0, true), "c 0 0.0000*77\n"));
+  // "c 0 0.0000 ": XOR of its bytes is 109 (77 for the digits, then the space;
+  // computed by hand: the ODrive's rule)
+  CHECK(str_eq(buf, format_torque_command(buf, sizeof buf, 0, 0, true), "c 0 0.0000 *109\n"));
   CHECK(str_eq(buf, format_torque_command(buf, sizeof buf, 1, -12345, false), "c 1 -1.2345\n"));
   CHECK(str_eq(buf, format_torque_command(buf, sizeof buf, 0, 7, false), "c 0 0.0007\n"));
   CHECK(quantise_torque(4.55542) == 45554 && quantise_torque(-0.00005) == -1);
@@ -63,84 +64,95 @@ void test_joint_to_motor() {
 
 using Uart = fakes::Link<256, 4096>;
 
-// Answer every query of the driver like the ODrive does: "<value>*<xor>\r\n".
-void odrive_answers(Uart& u, uint32_t error, uint32_t state) {
-  for (size_t i = 0; i < u.tx_len;) {
-    size_t j = i;
-    while (j < u.tx_len && u.tx[j] != '\n') ++j;
-    const bool is_error = j - i > 12 && memcmp(u.tx + i, "r axis0.error", 13) == 0;
-    const bool is_state = j - i > 20 && memcmp(u.tx + i, "r axis0.current_state", 21) == 0;
-    if (is_error || is_state) {
-      char v[16];
-      uint32_t x = is_error ? error : state;
-      int n = 0;
-      char d[10];
-      int k = 0;
-      do {
-        d[k++] = static_cast<char>('0' + x % 10);
-        x /= 10;
-      } while (x);
-      while (k) v[n++] = d[--k];
-      uint8_t cs = 0;
-      for (int q = 0; q < n; ++q) cs = static_cast<uint8_t>(cs ^ static_cast<uint8_t>(v[q]));
-      v[n++] = '*';
-      if (cs >= 100) v[n++] = static_cast<char>('0' + cs / 100);
-      if (cs >= 10) v[n++] = static_cast<char>('0' + cs / 10 % 10);
-      v[n++] = static_cast<char>('0' + cs % 10);
+// The ODrive end of the UART, as upstream 0.5.6 answers the driver's lines
+// ("<value>*<xor>\r\n"; `older` adds 0.5.3's 'd' to whole numbers, and
+// `no_line_end` drops the line end as 0.5.2 does). `sc` clears the error,
+// a closed-loop request with no error enters it, an idle request leaves it.
+struct FakeOdrive {
+  const char* names[OdriveAscii::kSettingCount] = {
+      "fw_version_major", "fw_version_minor", "fw_version_revision",
+      "axis0.motor.config.torque_constant", "axis0.motor.config.current_lim",
+      "axis0.controller.config.control_mode", "axis0.controller.config.input_mode",
+      "axis0.config.enable_watchdog", "axis0.config.watchdog_timeout",
+      "axis0.controller.config.enable_torque_mode_vel_limit", "axis0.controller.config.vel_limit"};
+  const char* values[OdriveAscii::kSettingCount] = {
+      "0", "5", "6", "0.030630", "35.000000", "1", "1", "1", "0.100000", "1", "10.000000"};
+  uint32_t error = 0;
+  uint32_t state = 1;
+  bool older = false;
+  bool no_line_end = false;
+  int clears = 0;
+  int closed_requests = 0;
+  int idle_requests = 0;
+  int torque_lines = 0;
+
+  void reply(Uart& u, const char* value) {
+    char v[48];
+    int n = 0;
+    bool whole = true;
+    for (const char* c = value; *c != 0 && n < 30; ++c) {
+      if (*c < '0' || *c > '9') whole = false;
+      v[n++] = *c;
+    }
+    if (older && whole) v[n++] = 'd';
+    uint8_t cs = 0;
+    for (int q = 0; q < n; ++q) cs = static_cast<uint8_t>(cs ^ static_cast<uint8_t>(v[q]));
+    v[n++] = '*';
+    if (cs >= 100) v[n++] = static_cast<char>('0' + cs / 100);
+    if (cs >= 10) v[n++] = static_cast<char>('0' + cs / 10 % 10);
+    v[n++] = static_cast<char>('0' + cs % 10);
+    if (!no_line_end) {
       v[n++] = '\r';
       v[n++] = '\n';
-      u.give(reinterpret_cast<const uint8_t*>(v), static_cast<size_t>(n));
     }
-    i = j + 1;
+    u.give(reinterpret_cast<const uint8_t*>(v), static_cast<size_t>(n));
   }
-  u.tx_len = 0;
-}
 
-void test_odrive_driver_state_machine() {
-  Uart u;
-  OdriveAscii od(u, odrive_default_config(20000));
-  CHECK(!od.ready() && !od.faulted());
-  uint32_t t = 0;
-  int lines = 0;
-  for (int i = 0; i < 200; ++i, t += 1000) {
-    if (od.update(t, 0.5)) ++lines;
-    odrive_answers(u, 0, 8);
+  void answer(Uart& u) {
+    for (size_t i = 0; i < u.tx_len;) {
+      size_t j = i;
+      while (j < u.tx_len && u.tx[j] != '\n') ++j;
+      char line[80] = {};
+      size_t n = 0;
+      while (i + n < j && u.tx[i + n] != '*' && n < sizeof line - 1) {
+        line[n] = static_cast<char>(u.tx[i + n]);
+        ++n;
+      }
+      while (n > 0 && line[n - 1] == ' ') line[--n] = 0;
+      char num[16];
+      if (strcmp(line, "sc") == 0) {
+        ++clears;
+        error = 0;
+      } else if (strcmp(line, "w axis0.requested_state 8") == 0) {
+        ++closed_requests;
+        if (error == 0) state = 8;
+      } else if (strcmp(line, "w axis0.requested_state 1") == 0) {
+        ++idle_requests;
+        state = 1;
+      } else if (strncmp(line, "c 0 ", 4) == 0) {
+        ++torque_lines;
+      } else if (strcmp(line, "r axis0.error") == 0 || strcmp(line, "r axis0.current_state") == 0) {
+        uint32_t x = line[8] == 'e' ? error : state;
+        int k = 0;
+        char d[10];
+        do {
+          d[k++] = static_cast<char>('0' + x % 10);
+          x /= 10;
+        } while (x);
+        int m = 0;
+        while (k) num[m++] = d[--k];
+        num[m] = 0;
+        reply(u, num);
+      } else if (strncmp(line, "r ", 2) == 0) {
+        for (int s = 0; s < OdriveAscii::kSettingCount; ++s) {
+          if (strcmp(line + 2, names[s]) == 0) reply(u, values[s]);
+        }
+      }
+      i = j + 1;
+    }
+    u.tx_len = 0;
   }
-  CHECK(od.ready() && !od.faulted());
-  CHECK(od.last_sent_nm() == 0.5);
-  CHECK(lines == 10);  // 0.2 s at one refresh per 20 ms, not one per tick
-  // the axis reports an error: fault at the next error poll
-  for (int i = 0; i < 60; ++i, t += 1000) {
-    od.update(t, 0.5);
-    odrive_answers(u, 0x40, 8);
-  }
-  CHECK(od.faulted() && !od.ready() && od.axis_error() == 0x40);
-  // silence: three missed replies are a fault even with good old values
-  Uart u2;
-  OdriveAscii quiet(u2, odrive_default_config(20000));
-  for (int i = 0; i < 100; ++i, t += 1000) {
-    quiet.update(t, 0.0);
-    odrive_answers(u2, 0, 8);
-  }
-  CHECK(quiet.ready());
-  for (int i = 0; i < 200; ++i, t += 1000) {
-    quiet.update(t, 0.0);
-    u2.tx_len = 0;  // nothing answers
-  }
-  CHECK(quiet.faulted() && quiet.missed_replies() >= 3);
-}
-
-void test_odrive_rejects_bad_checksum_reply() {
-  Uart u;
-  OdriveAscii od(u, odrive_default_config(20000));
-  od.update(0, 0.0);  // first call sends the torque
-  u.tx_len = 0;
-  od.update(1000, 0.0);  // then the error query
-  const char reply[] = "64*99\r\n";  // wrong checksum for "64"
-  u.give(reinterpret_cast<const uint8_t*>(reply), sizeof reply - 1);
-  od.update(2000, 0.0);
-  CHECK(od.axis_error() == 0 && !od.faulted());
-}
+};
 
 // Lines the driver sent (still in u.tx) that start with `prefix`.
 int count_lines(Uart& u, const char* prefix) {
@@ -155,50 +167,164 @@ int count_lines(Uart& u, const char* prefix) {
   return n;
 }
 
-void test_odrive_connects_through_the_power_up_watchdog_latch() {
+void run(OdriveAscii& od, Uart& u, FakeOdrive& f, uint32_t* t, int ticks, double nm) {
+  for (int i = 0; i < ticks; ++i, *t += 1000) {
+    od.update(*t, nm);
+    f.answer(u);
+  }
+}
+
+void test_reply_numbers() {
+  double v = 0;
+  CHECK(parse_reply_number("0.030630", 8, &v) && v == 30630.0 / 1e6);
+  CHECK(parse_reply_number("2048d", 5, &v) && v == 2048.0);  // 0.5.3's enums
+  CHECK(parse_reply_number("-1.25", 5, &v) && v == -1.25);
+  CHECK(!parse_reply_number("1.5d", 4, &v) && !parse_reply_number("", 0, &v));
+  CHECK(!parse_reply_number("nan", 3, &v) && !parse_reply_number("1e5", 3, &v));
+  CHECK(!parse_reply_number("invalid property", 16, &v));
+}
+
+void test_odrive_reads_its_settings_then_arms() {
   Uart u;
-  OdriveAscii od(u, odrive_default_config(20000));
+  FakeOdrive f;
+  OdriveAscii od(u, odrive_default_config(20000, 1.0));
   uint32_t t = 0;
-  int clears = 0;
-  int requests = 0;
-  // ODrive idle with only WATCHDOG_TIMER_EXPIRED: one `sc`, then (cleared,
-  // idle) one closed-loop request; not ready and not a fault until connected
-  for (int i = 0; i < 300; ++i, t += 1000) {
-    od.update(t, 0.0);
-    clears += count_lines(u, "sc*");
-    requests += count_lines(u, "w axis0.requested_state 8*");
-    if (requests == 0) CHECK(!od.faulted() && !od.ready());
-    odrive_answers(u, clears == 0 ? 0x800 : 0, requests > 0 ? 8 : 1);
+  run(od, u, f, &t, 100, 0.5);  // disarmed: connects, stays idle, zero torque
+  CHECK(od.connected() && od.can_arm() && !od.ready() && !od.faulted());
+  CHECK(od.reason() == kReasonOk && od.last_sent_nm() == 0.0);
+  CHECK(od.cap_nm() == 1.072);  // floor of (35 - 5e-7) x (0.030630 - 5e-7), 1e-4 steps
+  DriveSettings d = {};
+  CHECK(od.settings(&d) > 1 && d.complete && d.fw_revision == 6 && d.current_lim == 35.0);
+  CHECK(f.closed_requests == 0 && f.state == 1);
+  od.set_closed_loop(true);
+  run(od, u, f, &t, 100, 0.5);
+  CHECK(f.closed_requests == 1 && od.ready() && od.last_sent_nm() == 0.5);
+  run(od, u, f, &t, 100, 2.0);  // above the cap: the cap
+  CHECK(od.last_sent_nm() == 1.072);
+  // disarmed: zero twice, then idle
+  od.set_closed_loop(false);
+  const int before = f.torque_lines;
+  run(od, u, f, &t, 3, 0.0);
+  CHECK(f.torque_lines - before == 2 && f.idle_requests == 0);
+  run(od, u, f, &t, 50, 0.0);
+  CHECK(f.idle_requests == 1 && f.state == 1 && !od.faulted() && od.can_arm());
+}
+
+void test_odrive_refuses_a_wrong_setting() {
+  struct Case {
+    int setting;
+    const char* value;
+    uint8_t reason;
+  } cases[] = {
+      {OdriveAscii::kFwRevision, "3", kReasonFirmwareVersion},
+      {OdriveAscii::kFwMinor, "6", kReasonFirmwareVersion},
+      {OdriveAscii::kControlMode, "2", kReasonControlMode},
+      {OdriveAscii::kInputMode, "3", kReasonInputMode},
+      {OdriveAscii::kEnableWatchdog, "0", kReasonWatchdogOff},
+      {OdriveAscii::kWatchdogTimeout, "0.010000", kReasonWatchdogTimeout},
+      {OdriveAscii::kWatchdogTimeout, "2.000000", kReasonWatchdogTimeout},
+      {OdriveAscii::kTorqueConstant, "0.000000", kReasonTorqueConstant},
+      {OdriveAscii::kCurrentLim, "10.000000", kReasonCurrentLim},  // upstream's default: 0.306 N*m
+      {OdriveAscii::kTorqueVelLimit, "0", kReasonVelLimit},
+      {OdriveAscii::kVelLimit, "2.000000", kReasonVelLimit},
+  };
+  for (const Case& c : cases) {
+    Uart u;
+    FakeOdrive f;
+    f.values[c.setting] = c.value;
+    OdriveAscii od(u, odrive_default_config(20000, 1.0));
+    uint32_t t = 0;
+    od.set_closed_loop(true);
+    run(od, u, f, &t, 200, 0.5);
+    CHECK(od.connected() && !od.can_arm() && !od.ready() && od.reason() == c.reason);
+    CHECK(od.last_sent_nm() == 0.0 && f.closed_requests == 0);
   }
-  CHECK(clears == 1 && requests == 1);
-  CHECK(od.connected() && od.ready() && !od.faulted());
-  // connected: a watchdog trip is a fault, not cleared
+}
+
+void test_odrive_reads_older_replies_to_refuse_them_by_version() {
+  for (int no_line_end = 0; no_line_end < 2; ++no_line_end) {
+    Uart u;
+    FakeOdrive f;
+    f.older = true;
+    f.no_line_end = no_line_end != 0;
+    f.values[OdriveAscii::kFwRevision] = no_line_end ? "2" : "3";
+    OdriveAscii od(u, odrive_default_config(20000, 1.0));
+    uint32_t t = 0;
+    run(od, u, f, &t, 400, 0.0);
+    DriveSettings d = {};
+    od.settings(&d);
+    CHECK(od.connected() && od.reason() == kReasonFirmwareVersion);
+    CHECK(d.fw_revision == (no_line_end ? 2 : 3) && d.control_mode == 1);
+  }
+}
+
+void test_odrive_bad_checksum_reply_is_not_taken() {
+  Uart u;
+  OdriveAscii od(u, odrive_default_config(20000, 1.0));
+  od.update(0, 0.0);  // first call sends the torque
+  u.tx_len = 0;
+  od.update(1000, 0.0);  // then the first setting query
+  CHECK(count_lines(u, "r fw_version_major") == 1);
+  const char reply[] = "0*99\r\n";  // wrong checksum for "0"
+  u.give(reinterpret_cast<const uint8_t*>(reply), sizeof reply - 1);
+  od.update(2000, 0.0);
+  DriveSettings d = {};
+  od.settings(&d);
+  CHECK(!d.complete && od.reason() == kReasonReading && !od.faulted());
+}
+
+void test_odrive_power_up_latch_and_faults() {
+  Uart u;
+  FakeOdrive f;
+  f.error = 0x800;  // upstream's power-up watchdog latch, axis idle
+  OdriveAscii od(u, odrive_default_config(20000, 1.0));
+  uint32_t t = 0;
   for (int i = 0; i < 100; ++i, t += 1000) {
     od.update(t, 0.0);
-    CHECK(count_lines(u, "sc*") == 0);
-    odrive_answers(u, 0x800, 1);
+    CHECK(!od.faulted());  // the latch is the driver's to clear
+    f.answer(u);
   }
-  CHECK(od.faulted() && !od.ready());
-  // connecting, any other error is a fault at once
-  Uart u2;
-  OdriveAscii other(u2, odrive_default_config(20000));
-  for (int i = 0; i < 100; ++i, t += 1000) {
-    other.update(t, 0.0);
-    odrive_answers(u2, 0x40, 1);
+  CHECK(f.clears == 1 && f.error == 0 && od.can_arm() && od.state() == 1);
+  od.set_closed_loop(true);
+  run(od, u, f, &t, 100, 0.2);
+  CHECK(od.ready());
+  // armed: a motor failure is a fault, at the next error poll
+  f.error = 0x40;
+  f.state = 1;
+  run(od, u, f, &t, 60, 0.2);
+  CHECK(od.faulted() && !od.ready() && od.reason() == kReasonAxisError);
+  od.set_closed_loop(false);
+  run(od, u, f, &t, 60, 0.0);
+  CHECK(od.faulted() && f.clears == 1);  // not the driver's to clear by itself
+  od.clear_faults();  // ClearFaults
+  CHECK(!od.faulted());
+  run(od, u, f, &t, 60, 0.0);
+  CHECK(f.clears == 2 && !od.faulted() && od.can_arm());
+  od.set_closed_loop(true);
+  run(od, u, f, &t, 100, 0.2);
+  CHECK(od.ready() && od.last_sent_nm() == 0.2);
+  // silence: three missed replies are a fault even with good old values
+  for (int i = 0; i < 200; ++i, t += 1000) {
+    od.update(t, 0.2);
+    u.tx_len = 0;  // nothing answers
   }
-  CHECK(other.faulted() && !other.connected());
+  CHECK(od.faulted() && od.missed_replies() >= 3 && od.reason() == kReasonSilent);
 }
 
 void test_odrive_polls_are_not_starved_by_a_torque_changing_every_tick() {
   Uart u;
-  OdriveAscii od(u, odrive_default_config(20000));
+  FakeOdrive f;
+  OdriveAscii od(u, odrive_default_config(20000, 1.0));
   uint32_t t = 0;
+  od.set_closed_loop(true);
+  run(od, u, f, &t, 200, 0.0);
+  CHECK(od.ready());
   int polls = 0;
   int torque_lines = 0;
   for (int i = 0; i < 2000; ++i, t += 1000) {
     if (od.update(t, 0.1 + 1e-3 * (i % 100))) ++torque_lines;
     polls += count_lines(u, "r axis0.");
-    odrive_answers(u, 0, 8);
+    f.answer(u);
   }
   // a query at least every 2 x 25 ms: 40 in 2 s; every other tick a torque line
   CHECK(polls >= 39);
@@ -299,9 +425,12 @@ TEST_MAIN_BEGIN()
 RUN(test_torque_format_and_quantisation);
 RUN(test_imu_map_axes_sign_offset_wrap);
 RUN(test_joint_to_motor);
-RUN(test_odrive_driver_state_machine);
-RUN(test_odrive_rejects_bad_checksum_reply);
-RUN(test_odrive_connects_through_the_power_up_watchdog_latch);
+RUN(test_reply_numbers);
+RUN(test_odrive_reads_its_settings_then_arms);
+RUN(test_odrive_refuses_a_wrong_setting);
+RUN(test_odrive_reads_older_replies_to_refuse_them_by_version);
+RUN(test_odrive_bad_checksum_reply_is_not_taken);
+RUN(test_odrive_power_up_latch_and_faults);
 RUN(test_odrive_polls_are_not_starved_by_a_torque_changing_every_tick);
 RUN(test_app_telemetry_every_fifth_tick);
 RUN(test_app_link_full_counts_drops);

@@ -14,7 +14,7 @@ from typing import ClassVar
 
 from legswing.sim.reference.autogen.codes import ParamStatus, CommandStatus, Mode, ErrorBit, Variant  # the core's codes: one source
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 TICKS_PER_FRAME = 5
 TICK_US = 1000
 MAX_FRAME = 1024  # unencoded bytes, header..crc
@@ -119,6 +119,7 @@ class MsgType(IntEnum):
     ACK = 0x84
     NACK = 0x85
     CONFIG = 0x86
+    ODRIVE_INFO = 0x87
     IDENTIFY = 0x41
     GET_PARAM = 0x42
     SET_PARAM = 0x43
@@ -160,6 +161,25 @@ class MotorState(IntEnum):
     SIMULATED = 5
 
 
+class OdriveReason(IntEnum):
+    """why the ODrive driver cannot arm now, or why it faulted (Telemetry.motor_reason); host/analysis/odrive_check.py gives each its fix."""
+
+    OK = 0
+    READING = 1
+    SILENT = 2
+    FIRMWARE_VERSION = 3
+    CONTROL_MODE = 4
+    INPUT_MODE = 5
+    WATCHDOG_OFF = 6
+    WATCHDOG_TIMEOUT = 7
+    TORQUE_CONSTANT = 8
+    CURRENT_LIM = 9
+    VEL_LIMIT = 10
+    AXIS_ERROR = 11
+    NOT_CLOSED_LOOP = 12
+    SIMULATED = 13
+
+
 class AppFlag(IntFlag):
     """firmware-level status bits (Telemetry.app_flags)."""
 
@@ -170,7 +190,7 @@ class AppFlag(IntFlag):
 _S_TickRecord_0 = struct.Struct('<IddBI')
 _S_AppliedCommand_0 = struct.Struct('<BBHdB')
 _S_Decision_0 = struct.Struct('<BbddBBddd3d3d3d')
-_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBBdIIIIIIIIII')
+_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBBdddBIIIIIIIIII')
 _S_Identity_0 = struct.Struct('<I')
 _S_Identity_3 = struct.Struct('<BHBI')
 _S_ParamValue_0 = struct.Struct('<IHdB')
@@ -178,6 +198,7 @@ _S_ParamAll_0 = struct.Struct('<I')
 _S_Ack_0 = struct.Struct('<IBB')
 _S_Nack_0 = struct.Struct('<IBB')
 _S_Config_0 = struct.Struct('<IBbdBbdbddIB')
+_S_OdriveInfo_0 = struct.Struct('<IBBBBddBBBdBddddddB')
 _S_GetParam_0 = struct.Struct('<H')
 _S_SetParam_0 = struct.Struct('<Hd')
 _U8 = struct.Struct('<B')
@@ -299,6 +320,9 @@ class Telemetry:
     app_flags: int = 0  # firmware status bits (AppFlag)
     motor_state: int = 0  # the ODrive as the driver last heard it: silent (no reply yet or replies missed), idle, closed loop, an axis error, another state; simulated on an SIH image (MotorState)
     motor_torque: float = 0.0  # torque in the last command sent to the ODrive (N*m (motor shaft))
+    motor_asked: float = 0.0  # torque the firmware asked of the driver at the last tick, before the driver's cap (N*m (motor shaft))
+    motor_cap: float = 0.0  # the most torque the driver commands: min(motor_max, current_lim x torque_constant) as read from the ODrive; 0 until read (N*m (motor shaft))
+    motor_reason: int = 0  # why the driver cannot arm or faulted; ok when it can arm (OdriveReason)
     motor_cmds: int = 0  # torque commands sent to the ODrive since boot
     loop_max_us: int = 0  # longest tick since the previous frame (us)
     loop_max_total_us: int = 0  # longest tick since boot (us)
@@ -333,7 +357,7 @@ class Telemetry:
             raise ValueError('Telemetry.b: need 3 values')
         if len(self.c) != 3:
             raise ValueError('Telemetry.c: need 3 values')
-        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_state, self.motor_torque, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped, self.rx_dropped)
+        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_state, self.motor_torque, self.motor_asked, self.motor_cap, self.motor_reason, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped, self.rx_dropped)
 
     @classmethod
     def _decode(cls, buf: bytes, pos: int) -> tuple[Telemetry, int]:
@@ -358,7 +382,7 @@ class Telemetry:
             decisions_item, pos = Decision._decode(buf, pos)
             decisions.append(decisions_item)
         v3 = _S_Telemetry_3.unpack_from(buf, pos)
-        pos += 159
+        pos += 176
         theta_f = v3[0]
         omega_f = v3[1]
         a = list(v3[2:5])
@@ -371,17 +395,20 @@ class Telemetry:
         app_flags = v3[15]
         motor_state = v3[16]
         motor_torque = v3[17]
-        motor_cmds = v3[18]
-        loop_max_us = v3[19]
-        loop_max_total_us = v3[20]
-        overruns = v3[21]
-        imu_samples = v3[22]
-        imu_errors = v3[23]
-        rx_frames = v3[24]
-        rx_errors = v3[25]
-        tx_dropped = v3[26]
-        rx_dropped = v3[27]
-        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_state, motor_torque, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped, rx_dropped), pos
+        motor_asked = v3[18]
+        motor_cap = v3[19]
+        motor_reason = v3[20]
+        motor_cmds = v3[21]
+        loop_max_us = v3[22]
+        loop_max_total_us = v3[23]
+        overruns = v3[24]
+        imu_samples = v3[25]
+        imu_errors = v3[26]
+        rx_frames = v3[27]
+        rx_errors = v3[28]
+        tx_dropped = v3[29]
+        rx_dropped = v3[30]
+        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_state, motor_torque, motor_asked, motor_cap, motor_reason, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped, rx_dropped), pos
 
 
 @dataclass(slots=True)
@@ -625,6 +652,63 @@ class Config:
 
 
 @dataclass(slots=True)
+class OdriveInfo:
+    """the ODrive settings the driver read at connect: sent once when the read completes (req_seq 0) and after each Config (req_seq of the GetConfig)."""
+
+    TYPE: ClassVar[int] = 0x87
+    STREAM: ClassVar[int] = 1
+    req_seq: int = 0  # seq of the GetConfig answered; 0 when sent by itself
+    complete: int = 0  # 1 once every setting below was read
+    fw_version_major: int = 0  # fw_version_major
+    fw_version_minor: int = 0  # fw_version_minor
+    fw_version_revision: int = 0  # fw_version_revision
+    torque_constant: float = 0.0  # axis.motor.config.torque_constant (N*m/A)
+    current_lim: float = 0.0  # axis.motor.config.current_lim (A)
+    control_mode: int = 0  # axis.controller.config.control_mode (1 = torque control)
+    input_mode: int = 0  # axis.controller.config.input_mode (1 = passthrough)
+    enable_watchdog: int = 0  # axis.config.enable_watchdog
+    watchdog_timeout: float = 0.0  # axis.config.watchdog_timeout (s)
+    enable_torque_mode_vel_limit: int = 0  # axis.controller.config.enable_torque_mode_vel_limit
+    vel_limit: float = 0.0  # axis.controller.config.vel_limit (turn/s)
+    motor_max: float = 0.0  # the firmware's motor_max (Config) (N*m (motor shaft))
+    motor_cap: float = 0.0  # min(motor_max, current_lim x torque_constant); 0 until read (N*m (motor shaft))
+    min_vel_limit: float = 0.0  # the least vel_limit the driver accepts (turn/s)
+    min_watchdog_timeout: float = 0.0  # the watchdog_timeout range the driver accepts: from (s)
+    max_watchdog_timeout: float = 0.0  # to (s)
+    reason: int = 0  # the driver's verdict on these settings (OdriveReason)
+    seq: int = 0  # header: sequence number in its stream
+    t_us: int = 0  # header: device clock (us)
+
+    def _encode(self, out: bytearray) -> None:
+        out += _S_OdriveInfo_0.pack(self.req_seq, self.complete, self.fw_version_major, self.fw_version_minor, self.fw_version_revision, self.torque_constant, self.current_lim, self.control_mode, self.input_mode, self.enable_watchdog, self.watchdog_timeout, self.enable_torque_mode_vel_limit, self.vel_limit, self.motor_max, self.motor_cap, self.min_vel_limit, self.min_watchdog_timeout, self.max_watchdog_timeout, self.reason)
+
+    @classmethod
+    def _decode(cls, buf: bytes, pos: int) -> tuple[OdriveInfo, int]:
+        v0 = _S_OdriveInfo_0.unpack_from(buf, pos)
+        pos += 85
+        req_seq = v0[0]
+        complete = v0[1]
+        fw_version_major = v0[2]
+        fw_version_minor = v0[3]
+        fw_version_revision = v0[4]
+        torque_constant = v0[5]
+        current_lim = v0[6]
+        control_mode = v0[7]
+        input_mode = v0[8]
+        enable_watchdog = v0[9]
+        watchdog_timeout = v0[10]
+        enable_torque_mode_vel_limit = v0[11]
+        vel_limit = v0[12]
+        motor_max = v0[13]
+        motor_cap = v0[14]
+        min_vel_limit = v0[15]
+        min_watchdog_timeout = v0[16]
+        max_watchdog_timeout = v0[17]
+        reason = v0[18]
+        return cls(req_seq, complete, fw_version_major, fw_version_minor, fw_version_revision, torque_constant, current_lim, control_mode, input_mode, enable_watchdog, watchdog_timeout, enable_torque_mode_vel_limit, vel_limit, motor_max, motor_cap, min_vel_limit, min_watchdog_timeout, max_watchdog_timeout, reason), pos
+
+
+@dataclass(slots=True)
 class Identify:
     """ask for Identity."""
 
@@ -804,7 +888,7 @@ class Heartbeat:
         return cls(), pos
 
 
-Message = Telemetry | Identity | ParamValue | ParamAll | Ack | Nack | Config | Identify | GetParam | SetParam | GetAllParams | Start | Stop | Estop | ClearFaults | GetConfig | Heartbeat
+Message = Telemetry | Identity | ParamValue | ParamAll | Ack | Nack | Config | OdriveInfo | Identify | GetParam | SetParam | GetAllParams | Start | Stop | Estop | ClearFaults | GetConfig | Heartbeat
 
 MESSAGE_CLASSES: dict[int, type[Message]] = {
     0x01: Telemetry,
@@ -814,6 +898,7 @@ MESSAGE_CLASSES: dict[int, type[Message]] = {
     0x84: Ack,
     0x85: Nack,
     0x86: Config,
+    0x87: OdriveInfo,
     0x41: Identify,
     0x42: GetParam,
     0x43: SetParam,
@@ -878,6 +963,7 @@ __all__ = [
     'Op',
     'NackReason',
     'MotorState',
+    'OdriveReason',
     'AppFlag',
     'TickRecord',
     'AppliedCommand',
@@ -889,6 +975,7 @@ __all__ = [
     'Ack',
     'Nack',
     'Config',
+    'OdriveInfo',
     'Identify',
     'GetParam',
     'SetParam',

@@ -3,6 +3,7 @@
 #include <type_traits>
 
 #include "legswing/app/imu_map.hpp"
+#include "legswing/app/odrive_ascii.hpp"
 
 namespace legswing {
 
@@ -12,6 +13,21 @@ static_assert(proto::kMotorStateSilent == 0 && proto::kMotorStateIdle == 1 &&
                   proto::kMotorStateOther == 4 && proto::kMotorStateSimulated == 5,
               "hal.hpp Motor::state() codes != schema MotorState");
 namespace app {
+
+static_assert(proto::kOdriveReasonOk == kReasonOk && proto::kOdriveReasonReading == kReasonReading &&
+                  proto::kOdriveReasonSilent == kReasonSilent &&
+                  proto::kOdriveReasonFirmwareVersion == kReasonFirmwareVersion &&
+                  proto::kOdriveReasonControlMode == kReasonControlMode &&
+                  proto::kOdriveReasonInputMode == kReasonInputMode &&
+                  proto::kOdriveReasonWatchdogOff == kReasonWatchdogOff &&
+                  proto::kOdriveReasonWatchdogTimeout == kReasonWatchdogTimeout &&
+                  proto::kOdriveReasonTorqueConstant == kReasonTorqueConstant &&
+                  proto::kOdriveReasonCurrentLim == kReasonCurrentLim &&
+                  proto::kOdriveReasonVelLimit == kReasonVelLimit &&
+                  proto::kOdriveReasonAxisError == kReasonAxisError &&
+                  proto::kOdriveReasonNotClosedLoop == kReasonNotClosedLoop &&
+                  proto::kOdriveReasonSimulated == kReasonSimulated,
+              "odrive_ascii.hpp OdriveReasonCode != schema OdriveReason");
 
 namespace {
 
@@ -74,6 +90,11 @@ App::App(Imu& imu, Motor& motor, Link& host, Clock& clock, const AppConfig& conf
       last_heartbeat_us_(0),
       heartbeat_recent_(false),
       link_watch_(false),
+      start_pending_(false),
+      start_seq_(0),
+      start_us_(0),
+      motor_asked_(0.0),
+      settings_gen_(0),
       params_(default_params()),
       state_(),
       out_(),
@@ -109,6 +130,9 @@ void App::begin() {
   last_heartbeat_us_ = 0;
   heartbeat_recent_ = false;
   link_watch_ = false;
+  start_pending_ = false;
+  motor_asked_ = 0.0;
+  settings_gen_ = 0;
   device_id_ = DeviceId();
   if (board_ != nullptr) {
     board_->read(&device_id_);
@@ -131,11 +155,51 @@ void App::log_command(uint8_t op, uint16_t id, double value, uint8_t status) {
 
 // A trial starts only from a clean, valid state; then the core is reset so
 // that the trial replays from its start command alone (docs/protocol.md).
-uint8_t App::start_trial(uint32_t now_us) {
+uint8_t App::start_refusal() const {
   if (!config_ok_) return kCmdInvalidParams;
-  if (state_.errors != 0 || !motor_.ready()) return kCmdFaulted;
-  if (state_.mode == kModeRunning) return kCmdRunning;
+  if (state_.errors != 0 || !motor_.can_arm()) return kCmdFaulted;
+  if (state_.mode == kModeRunning || start_pending_) return kCmdRunning;
   if (validate(params_) != kParamOk) return kCmdInvalidParams;
+  return kCmdOk;
+}
+
+// A Start: refused at once, started at once on an armed motor, or left
+// waiting for the motor to arm (wait_for_arming).
+void App::take_start(uint32_t seq, uint32_t now_us) {
+  uint8_t status = start_refusal();
+  if (status == kCmdOk) {
+    motor_.set_closed_loop(true);
+    if (!motor_.ready()) {
+      start_pending_ = true;
+      start_seq_ = seq;
+      start_us_ = now_us;
+      return;
+    }
+    status = start_trial(now_us);
+  }
+  log_command(proto::kOpStart, 0, 0.0, status);
+  send(proto::Ack{seq, proto::kMsgStart, status}, now_us);
+}
+
+void App::wait_for_arming(uint32_t now_us) {
+  if (!start_pending_) return;
+  uint8_t status = kCmdFaulted;
+  if (motor_.ready()) {
+    start_pending_ = false;  // start_refusal() must not see it
+    status = start_trial(now_us);
+  } else if (state_.errors == 0 && !motor_.faulted() &&
+             static_cast<uint32_t>(now_us - start_us_) <= kArmTimeoutUs) {
+    return;  // still arming
+  }
+  start_pending_ = false;
+  log_command(proto::kOpStart, 0, 0.0, status);
+  send(proto::Ack{start_seq_, proto::kMsgStart, status}, now_us);
+}
+
+uint8_t App::start_trial(uint32_t now_us) {
+  const uint8_t refused = start_refusal();
+  if (refused != kCmdOk) return refused;
+  if (!motor_.ready()) return kCmdFaulted;
   core_reset(&state_, params_);
   const uint8_t status = core_start(&state_, params_);
   // A logger that sent a heartbeat just before the Start watches this trial
@@ -231,19 +295,25 @@ void App::handle_frame(const QueuedCommand& c, uint32_t now_us) {
       // All four have empty payloads; decode one to check the length.
       Start m;
       if (!decode_payload(p, n, &m)) break;
-      uint8_t op = 0;
-      uint8_t status = kCmdOk;
       if (h.type == kMsgStart) {
-        op = kOpStart;
-        status = start_trial(now_us);
-      } else if (h.type == kMsgStop) {
+        take_start(h.seq, now_us);
+        return;
+      }
+      uint8_t op = 0;
+      const uint8_t status = kCmdOk;
+      if (h.type == kMsgStop) {
         op = kOpStop;
         core_stop(&state_);
+        if (start_pending_) {  // the waiting Start is refused, and not logged: it never ran
+          start_pending_ = false;
+          send(Ack{start_seq_, kMsgStart, kCmdFaulted}, now_us);
+        }
       } else if (h.type == kMsgEstop) {
         op = kOpEstop;
         core_estop(&state_);
       } else {
         op = kOpClearFaults;
+        motor_.clear_faults();
         core_clear_faults(&state_);
       }
       log_command(op, 0, 0.0, status);
@@ -266,6 +336,7 @@ void App::handle_frame(const QueuedCommand& c, uint32_t now_us) {
                   config_.motor_refresh_us,
                   static_cast<uint8_t>(config_ok_ ? 1 : 0)};
       send(r, now_us);
+      send_odrive_info(h.seq, now_us);
       return;
     }
     case kMsgHeartbeat:
@@ -344,6 +415,33 @@ void App::poll_link(uint32_t now_us) {
   handle_frame(c, now_us);
 }
 
+// The motor driver's settings (OdriveInfo); nothing for a driver that reads none.
+void App::send_odrive_info(uint32_t req_seq, uint32_t now_us) {
+  DriveSettings d = {};
+  if (motor_.settings(&d) == 0) return;
+  proto::OdriveInfo m = {};
+  m.req_seq = req_seq;
+  m.complete = d.complete ? 1 : 0;
+  m.fw_version_major = d.fw_major;
+  m.fw_version_minor = d.fw_minor;
+  m.fw_version_revision = d.fw_revision;
+  m.torque_constant = d.torque_constant;
+  m.current_lim = d.current_lim;
+  m.control_mode = d.control_mode;
+  m.input_mode = d.input_mode;
+  m.enable_watchdog = d.enable_watchdog;
+  m.watchdog_timeout = d.watchdog_timeout;
+  m.enable_torque_mode_vel_limit = d.enable_torque_mode_vel_limit;
+  m.vel_limit = d.vel_limit;
+  m.motor_max = config_.motor_max;
+  m.motor_cap = d.cap_nm < config_.motor_max ? d.cap_nm : config_.motor_max;
+  m.min_vel_limit = d.min_vel_limit;
+  m.min_watchdog_timeout = d.min_watchdog_timeout;
+  m.max_watchdog_timeout = d.max_watchdog_timeout;
+  m.reason = d.reason;
+  send(m, now_us);
+}
+
 void App::send_telemetry(uint32_t now_us) {
   proto::Telemetry& t = tel_;
   t.theta_f = out_.theta_f;
@@ -362,6 +460,10 @@ void App::send_telemetry(uint32_t now_us) {
                                      (imu_fault_in_frame_ ? proto::kAppFlagImuFault : 0));
   t.motor_state = motor_.state();
   t.motor_torque = motor_.last_sent_nm();
+  t.motor_asked = motor_asked_;
+  const double cap = motor_.cap_nm();
+  t.motor_cap = cap < config_.motor_max ? cap : config_.motor_max;
+  t.motor_reason = motor_.reason();
   t.motor_cmds = motor_.commands_sent();
   t.loop_max_us = counters_.loop_max_us;
   t.loop_max_total_us = counters_.loop_max_total_us;
@@ -384,8 +486,10 @@ void App::tick(uint32_t missed) {
   const uint32_t t0 = clock_.now_us();
   counters_.overruns += missed;
 
-  // 1. An e-stop at once, else at most one queued command, before this tick's step.
+  // 1. An e-stop at once, else at most one queued command, before this tick's step;
+  //    a Start that waits for the motor starts once it is armed.
   poll_link(t0);
+  wait_for_arming(t0);
 
   // 2. IMU: a repeat tick passes the last sample again with fresh = false.
   ImuReading reading;
@@ -410,7 +514,14 @@ void App::tick(uint32_t missed) {
 
   // 4. Torque: zero unless the core runs clean and the configuration is valid.
   const bool on = config_ok_ && out_.errors == 0 && out_.mode == kModeRunning;
-  motor_.update(t0, on ? joint_to_motor(config_, out_.u_applied) : 0.0);
+  motor_asked_ = on ? joint_to_motor(config_, out_.u_applied) : 0.0;
+  motor_.set_closed_loop(on || start_pending_);  // off: zero, then idle
+  motor_.update(t0, motor_asked_);
+  // The driver's settings, once read (and whenever they change), unasked.
+  DriveSettings settings = {};
+  const uint32_t gen = motor_.settings(&settings);
+  if (gen != settings_gen_ && settings.complete) send_odrive_info(0, t0);
+  settings_gen_ = gen;
 
   // 5. Log the tick exactly as the core saw it.
   proto::TickRecord& r = tel_.ticks[k_];

@@ -10,7 +10,9 @@
 //      commands are applied before this tick's core_step and logged)
 //   2. IMU: fresh sample, repeat or bus error -> core Input
 //   3. core_step (motor fault -> hw_faults)
-//   4. joint torque -> motor torque (gear ratio, sign, one-way limit) -> ODrive
+//   4. joint torque -> motor torque (gear ratio, sign, one-way limit) -> ODrive,
+//      which is asked to be armed (closed loop) only while a trial runs clean
+//      or a Start waits for it
 //   5. log the tick; every 5th tick send one Telemetry frame (200 Hz)
 //   6. loop timing: longest tick, overruns
 // Host-link watchdog: a trial the logger armed (a Heartbeat during the
@@ -20,6 +22,9 @@
 // a dead logger leaves the device safe. A trial started without a
 // logger (no heartbeat) is not watched: nothing on the host promised to
 // stay. docs/rig.md and docs/host.md say why.
+// A Start waits for the motor driver to arm (the ODrive's closed loop, at
+// most kArmTimeoutUs): its Ack, and the start op in the telemetry, come in
+// the tick the trial starts (or is refused: faulted).
 // Memory is static: every buffer is a fixed-size member of the App object.
 #pragma once
 
@@ -85,6 +90,9 @@ class App {
   static constexpr int kRxBytesPerTick = 4096;
   // Commands waiting to execute, one per tick; more are dropped and counted.
   static constexpr int kCommandQueue = 32;
+  // A Start waits this long for the motor to arm (the ODrive enters closed
+  // loop within milliseconds).
+  static constexpr uint32_t kArmTimeoutUs = 1000000;
 
   struct QueuedCommand {
     proto::FrameHeader header;
@@ -97,7 +105,11 @@ class App {
   void take_estop(uint32_t seq, uint32_t now_us, bool* estopped);
   void handle_frame(const QueuedCommand& c, uint32_t now_us);
   void log_command(uint8_t op, uint16_t id, double value, uint8_t status);
+  uint8_t start_refusal() const;
   uint8_t start_trial(uint32_t now_us);
+  void take_start(uint32_t seq, uint32_t now_us);
+  void wait_for_arming(uint32_t now_us);
+  void send_odrive_info(uint32_t req_seq, uint32_t now_us);
   void take_heartbeat(uint32_t now_us);
   bool host_silent(uint32_t now_us);
   void send_identity(uint32_t req_seq, uint32_t now_us);
@@ -124,6 +136,12 @@ class App {
   uint32_t last_heartbeat_us_;  ///< when the last Heartbeat arrived
   bool heartbeat_recent_;       ///< a Heartbeat within host_timeout_s: a Start arms the watchdog
   bool link_watch_;             ///< this trial stops if the host falls silent
+
+  bool start_pending_;          ///< a Start waits for the motor to arm
+  uint32_t start_seq_;
+  uint32_t start_us_;
+  double motor_asked_;          ///< motor torque asked at the last tick (N*m)
+  uint32_t settings_gen_;       ///< the motor driver's settings last sent (OdriveInfo)
 
   Params params_;
   State state_;

@@ -58,6 +58,23 @@ class Link {
   ~Link() = default;
 };
 
+// The drive's settings a driver read at connect (the OdriveInfo reply), and
+// its verdict (a proto::OdriveReason code: 0 = it can arm).
+struct DriveSettings {
+  bool complete;                  ///< every field below was read
+  uint8_t fw_major, fw_minor, fw_revision;
+  double torque_constant;         ///< N*m/A
+  double current_lim;             ///< A
+  uint8_t control_mode, input_mode, enable_watchdog, enable_torque_mode_vel_limit;
+  double watchdog_timeout;        ///< s
+  double vel_limit;               ///< turn/s
+  double min_vel_limit;           ///< what the driver accepts (turn/s) ...
+  double min_watchdog_timeout;    ///< ... and (s)
+  double max_watchdog_timeout;
+  double cap_nm;                  ///< the most torque it commands (N*m); 0 until read
+  uint8_t reason;
+};
+
 // Motor driver (the ODrive in torque mode).
 // update(): called once per tick after the controller with the motor-shaft
 // torque wanted now (N*m, already limited; 0 = no torque). The driver sends
@@ -68,8 +85,22 @@ class Link {
 // control, or stopped answering; it becomes the core's kErrMotor.
 // ready(): true once the driver has confirmed closed-loop control with no
 // error; a trial does not start before.
+// The rest has defaults for a motor that is always on (the SIH image, test
+// fakes): set_closed_loop() says each tick whether the App wants the drive
+// armed (a Start waits for ready(), a Stop, e-stop or fault disarms it);
+// can_arm() is false while arming could not succeed (settings not read or
+// wrong: reason() says which); clear_faults() asks the drive to clear its
+// errors (ClearFaults); cap_nm() is the most torque it commands; settings()
+// fills *out and returns a number that changes whenever they change (0 =
+// the driver reads no settings).
 class Motor {
  public:
+  virtual void set_closed_loop(bool) {}
+  virtual bool can_arm() const { return ready(); }
+  virtual void clear_faults() {}
+  virtual double cap_nm() const { return 1e9; }
+  virtual uint8_t reason() const { return 13; }  // proto::kOdriveReasonSimulated
+  virtual uint32_t settings(DriveSettings*) const { return 0; }
   virtual bool update(uint32_t now_us, double motor_nm) = 0;
   virtual bool faulted() const = 0;
   virtual bool ready() const = 0;

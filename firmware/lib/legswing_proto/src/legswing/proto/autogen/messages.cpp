@@ -98,6 +98,9 @@ bool encode(Writer* w, const Telemetry& v) {
   put_u8(w, v.app_flags);
   put_u8(w, v.motor_state);
   put_f64(w, v.motor_torque);
+  put_f64(w, v.motor_asked);
+  put_f64(w, v.motor_cap);
+  put_u8(w, v.motor_reason);
   put_u32(w, v.motor_cmds);
   put_u32(w, v.loop_max_us);
   put_u32(w, v.loop_max_total_us);
@@ -137,6 +140,9 @@ bool decode(Reader* r, Telemetry* v) {
   get_u8(r, &v->app_flags);
   get_u8(r, &v->motor_state);
   get_f64(r, &v->motor_torque);
+  get_f64(r, &v->motor_asked);
+  get_f64(r, &v->motor_cap);
+  get_u8(r, &v->motor_reason);
   get_u32(r, &v->motor_cmds);
   get_u32(r, &v->loop_max_us);
   get_u32(r, &v->loop_max_total_us);
@@ -330,6 +336,52 @@ bool decode(Reader* r, Config* v) {
   return r->ok;
 }
 
+bool encode(Writer* w, const OdriveInfo& v) {
+  put_u32(w, v.req_seq);
+  put_u8(w, v.complete);
+  put_u8(w, v.fw_version_major);
+  put_u8(w, v.fw_version_minor);
+  put_u8(w, v.fw_version_revision);
+  put_f64(w, v.torque_constant);
+  put_f64(w, v.current_lim);
+  put_u8(w, v.control_mode);
+  put_u8(w, v.input_mode);
+  put_u8(w, v.enable_watchdog);
+  put_f64(w, v.watchdog_timeout);
+  put_u8(w, v.enable_torque_mode_vel_limit);
+  put_f64(w, v.vel_limit);
+  put_f64(w, v.motor_max);
+  put_f64(w, v.motor_cap);
+  put_f64(w, v.min_vel_limit);
+  put_f64(w, v.min_watchdog_timeout);
+  put_f64(w, v.max_watchdog_timeout);
+  put_u8(w, v.reason);
+  return w->ok;
+}
+
+bool decode(Reader* r, OdriveInfo* v) {
+  get_u32(r, &v->req_seq);
+  get_u8(r, &v->complete);
+  get_u8(r, &v->fw_version_major);
+  get_u8(r, &v->fw_version_minor);
+  get_u8(r, &v->fw_version_revision);
+  get_f64(r, &v->torque_constant);
+  get_f64(r, &v->current_lim);
+  get_u8(r, &v->control_mode);
+  get_u8(r, &v->input_mode);
+  get_u8(r, &v->enable_watchdog);
+  get_f64(r, &v->watchdog_timeout);
+  get_u8(r, &v->enable_torque_mode_vel_limit);
+  get_f64(r, &v->vel_limit);
+  get_f64(r, &v->motor_max);
+  get_f64(r, &v->motor_cap);
+  get_f64(r, &v->min_vel_limit);
+  get_f64(r, &v->min_watchdog_timeout);
+  get_f64(r, &v->max_watchdog_timeout);
+  get_u8(r, &v->reason);
+  return r->ok;
+}
+
 bool encode(Writer* w, const Identify& v) {
   (void)v;
   return w->ok;
@@ -447,6 +499,8 @@ uint8_t stream_of(uint8_t type) {
     case kMsgNack:
       return kStreamReply;
     case kMsgConfig:
+      return kStreamReply;
+    case kMsgOdriveInfo:
       return kStreamReply;
     case kMsgIdentify:
       return kStreamCommand;

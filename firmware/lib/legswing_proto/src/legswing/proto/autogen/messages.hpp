@@ -15,7 +15,7 @@
 namespace legswing {
 namespace proto {
 
-constexpr uint8_t kProtocolVersion = 4;
+constexpr uint8_t kProtocolVersion = 5;
 constexpr uint8_t kTicksPerFrame = 5;
 constexpr uint32_t kTickUs = 1000;
 constexpr size_t kMaxFrame = 1024;  ///< unencoded, header..crc (bytes)
@@ -41,6 +41,7 @@ enum MsgType : uint8_t {
   kMsgAck = 0x84,  ///< reply to Start, Stop, Estop, ClearFaults
   kMsgNack = 0x85,  ///< a well-framed command that was not executed (nothing changed)
   kMsgConfig = 0x86,  ///< reply to GetConfig: the firmware's fixed hardware configuration (main.cpp)
+  kMsgOdriveInfo = 0x87,  ///< the ODrive settings the driver read at connect: sent once when the read completes (req_seq 0) and after each Config (req_seq of the GetConfig)
   kMsgIdentify = 0x41,  ///< ask for Identity
   kMsgGetParam = 0x42,  ///< ask for one parameter (ParamValue)
   kMsgSetParam = 0x43,  ///< set one parameter; the core validates the whole set (ParamValue)
@@ -127,6 +128,24 @@ enum MotorState : uint8_t {
   kMotorStateSimulated = 5,
 };
 
+// why the ODrive driver cannot arm now, or why it faulted (Telemetry.motor_reason); host/analysis/odrive_check.py gives each its fix
+enum OdriveReason : uint8_t {
+  kOdriveReasonOk = 0,
+  kOdriveReasonReading = 1,
+  kOdriveReasonSilent = 2,
+  kOdriveReasonFirmwareVersion = 3,
+  kOdriveReasonControlMode = 4,
+  kOdriveReasonInputMode = 5,
+  kOdriveReasonWatchdogOff = 6,
+  kOdriveReasonWatchdogTimeout = 7,
+  kOdriveReasonTorqueConstant = 8,
+  kOdriveReasonCurrentLim = 9,
+  kOdriveReasonVelLimit = 10,
+  kOdriveReasonAxisError = 11,
+  kOdriveReasonNotClosedLoop = 12,
+  kOdriveReasonSimulated = 13,
+};
+
 // firmware-level status bits (Telemetry.app_flags)
 enum AppFlag : uint8_t {
   kAppFlagConfigInvalid = 1,
@@ -172,7 +191,7 @@ struct Decision {
 struct Telemetry {
   static constexpr uint8_t kType = kMsgTelemetry;
   static constexpr uint8_t kStream = kStreamTelemetry;
-  static constexpr size_t kMaxPayload = 931;
+  static constexpr size_t kMaxPayload = 948;
   TickRecord ticks[5];  ///< the frame's ticks, oldest first
   uint8_t cmds_count;  ///< used elements of cmds
   AppliedCommand cmds[5];  ///< core commands applied within the frame (at most one per tick: an e-stop, else one queued command)
@@ -190,6 +209,9 @@ struct Telemetry {
   uint8_t app_flags;  ///< firmware status bits (AppFlag)
   uint8_t motor_state;  ///< the ODrive as the driver last heard it: silent (no reply yet or replies missed), idle, closed loop, an axis error, another state; simulated on an SIH image (MotorState)
   double motor_torque;  ///< torque in the last command sent to the ODrive (N*m (motor shaft))
+  double motor_asked;  ///< torque the firmware asked of the driver at the last tick, before the driver's cap (N*m (motor shaft))
+  double motor_cap;  ///< the most torque the driver commands: min(motor_max, current_lim x torque_constant) as read from the ODrive; 0 until read (N*m (motor shaft))
+  uint8_t motor_reason;  ///< why the driver cannot arm or faulted; ok when it can arm (OdriveReason)
   uint32_t motor_cmds;  ///< torque commands sent to the ODrive since boot
   uint32_t loop_max_us;  ///< longest tick since the previous frame (us)
   uint32_t loop_max_total_us;  ///< longest tick since boot (us)
@@ -288,6 +310,33 @@ struct Config {
   uint8_t config_ok;  ///< 1 if the configuration validated at boot
 };
 static_assert(kHeaderSize + Config::kMaxPayload + kCrcSize <= kMaxFrame, "Config too big");
+
+// the ODrive settings the driver read at connect: sent once when the read completes (req_seq 0) and after each Config (req_seq of the GetConfig)
+struct OdriveInfo {
+  static constexpr uint8_t kType = kMsgOdriveInfo;
+  static constexpr uint8_t kStream = kStreamReply;
+  static constexpr size_t kMaxPayload = 85;
+  uint32_t req_seq;  ///< seq of the GetConfig answered; 0 when sent by itself
+  uint8_t complete;  ///< 1 once every setting below was read
+  uint8_t fw_version_major;  ///< fw_version_major
+  uint8_t fw_version_minor;  ///< fw_version_minor
+  uint8_t fw_version_revision;  ///< fw_version_revision
+  double torque_constant;  ///< axis.motor.config.torque_constant (N*m/A)
+  double current_lim;  ///< axis.motor.config.current_lim (A)
+  uint8_t control_mode;  ///< axis.controller.config.control_mode (1 = torque control)
+  uint8_t input_mode;  ///< axis.controller.config.input_mode (1 = passthrough)
+  uint8_t enable_watchdog;  ///< axis.config.enable_watchdog
+  double watchdog_timeout;  ///< axis.config.watchdog_timeout (s)
+  uint8_t enable_torque_mode_vel_limit;  ///< axis.controller.config.enable_torque_mode_vel_limit
+  double vel_limit;  ///< axis.controller.config.vel_limit (turn/s)
+  double motor_max;  ///< the firmware's motor_max (Config) (N*m (motor shaft))
+  double motor_cap;  ///< min(motor_max, current_lim x torque_constant); 0 until read (N*m (motor shaft))
+  double min_vel_limit;  ///< the least vel_limit the driver accepts (turn/s)
+  double min_watchdog_timeout;  ///< the watchdog_timeout range the driver accepts: from (s)
+  double max_watchdog_timeout;  ///< to (s)
+  uint8_t reason;  ///< the driver's verdict on these settings (OdriveReason)
+};
+static_assert(kHeaderSize + OdriveInfo::kMaxPayload + kCrcSize <= kMaxFrame, "OdriveInfo too big");
 
 // ask for Identity
 struct Identify {
@@ -410,6 +459,8 @@ bool encode(Writer* w, const Nack& v);
 bool decode(Reader* r, Nack* v);
 bool encode(Writer* w, const Config& v);
 bool decode(Reader* r, Config* v);
+bool encode(Writer* w, const OdriveInfo& v);
+bool decode(Reader* r, OdriveInfo* v);
 bool encode(Writer* w, const Identify& v);
 bool decode(Reader* r, Identify* v);
 bool encode(Writer* w, const GetParam& v);
@@ -459,6 +510,9 @@ bool with_message_type(uint8_t type, F&& f) {
       return true;
     case kMsgConfig:
       f(static_cast<Config*>(nullptr));
+      return true;
+    case kMsgOdriveInfo:
+      f(static_cast<OdriveInfo*>(nullptr));
       return true;
     case kMsgIdentify:
       f(static_cast<Identify*>(nullptr));
