@@ -47,30 +47,43 @@ class Session:
     def tick(self, rx: bytes = b"") -> None:
         imu = (self.theta, self.omega) if self.k % 10 == 0 else None
         _, torque, _ = self.fw.tick(self.t_us, imu=imu, rx=rx)
-        asked = self.od.state()["input_torque"]
-        if asked > 0.0 and self.od.state()["armed"]:
+        st = self.od.state()
+        asked = st["input_torque"]
+        if asked > 0.0 and st["armed"]:
             self.torque_ticks += 1
             self.asked_max = max(self.asked_max, asked)
             self.applied_max = max(self.applied_max, torque)
             if torque < asked * (1 - 1e-6):
                 self.cut += 1
-        joint = max(0.0, self.gear * torque)
-        for _ in range(10):
-            acc = -9.81 * math.sin(self.theta) - 0.05 * self.omega + joint
-            self.omega += acc * 1e-4
-            self.theta += self.omega * 1e-4
-        self.t_us += 1000
-        self.k += 1
+        self._plant(st)
 
     def run(self, ms: int, rx: bytes = b"") -> None:
         self.tick(rx)
         for _ in range(ms - 1):
             self.tick()
 
-    def manual_closed_loop(self) -> None:
-        """rig.md's each-session step, done in odrivetool."""
-        self.od.clear_errors()
-        self.od.request_state(up.AXIS_STATE_CLOSED_LOOP_CONTROL)
+    def start(self, seq: int) -> int:
+        """A Start, ticked until its Ack (the firmware arms the ODrive first); the Ack's status."""
+        dec = P.FrameDecoder()
+        rx = P.encode_frame(P.Start(), seq=seq)
+        for _ in range(1100):
+            imu = (self.theta, self.omega) if self.k % 10 == 0 else None
+            tx, _, _ = self.fw.tick(self.t_us, imu=imu, rx=rx)
+            rx = b""
+            self._plant(self.od.state())
+            for m in dec.feed(bytes(tx)):
+                if isinstance(m, P.Ack) and m.req_seq == seq:
+                    return int(m.status)
+        return -1
+
+    def _plant(self, st: dict) -> None:
+        joint = max(0.0, self.gear * st["torque"])
+        for _ in range(10):
+            acc = -9.81 * math.sin(self.theta) - 0.05 * self.omega + joint
+            self.omega += acc * 1e-4
+            self.theta += self.omega * 1e-4
+        self.t_us += 1000
+        self.k += 1
 
 
 def finding_watchdog_latch() -> None:
@@ -80,37 +93,38 @@ def finding_watchdog_latch() -> None:
     print(f"latch_firmware_errors_after_200ms: {s.fw.errors:#x} hex")
     s.run(1300)  # no odrivetool step: past the ODrive's DC calibration
     st = s.od.state()
-    print(f"latch_state_after_1500ms: {st['state']} state (8 = closed loop)")
+    print(f"latch_state_after_1500ms: {st['state']} state (1 = idle until a Start)")
     print(f"latch_axis_error_after_1500ms: {st['error']:#x} hex")
-    print(f"latch_driver_ready_after_1500ms: {int(s.fw.odrive()['driver_ready'])} bool")
-    s.run(5, rx=P.encode_frame(P.Start(), seq=1))
+    print(f"latch_driver_reason_after_1500ms: {s.fw.odrive()['driver_reason']} code (0 = can arm)")
+    print(f"latch_start_status: {s.start(1)} status (0 = started)")
     print(f"latch_mode_after_start: {s.fw.mode} mode (1 = running)")
+    print(f"latch_state_after_start: {s.od.state()['state']} state (8 = closed loop)")
 
 
 def finding_torque_cap() -> None:
-    s = Session({"current_lim": up.DEFAULT_CURRENT_LIM}, config={})  # rig config: motor_max 1 N*m
-    s.run(1300)  # past the ODrive's DC calibration; the refresh feeds its watchdog
-    s.manual_closed_loop()
-    s.run(100)
-    s.run(20, rx=P.encode_frame(P.ClearFaults(), seq=1))
-    s.run(3000, rx=P.encode_frame(P.Start(), seq=2))
-    print(f"cap_torque_ticks: {s.torque_ticks} ticks")
-    print(f"cap_cut_ticks: {s.cut} ticks")
-    print(f"cap_asked_max: {s.asked_max:.4f} N*m")
-    print(f"cap_applied_max: {s.applied_max:.4f} N*m")
-    print(f"cap_firmware_mode_after: {s.fw.mode} mode")
+    for lim in (up.DEFAULT_CURRENT_LIM, up.RIG_SETUP["current_lim"]):
+        s = Session({"current_lim": lim}, config={})  # rig config: motor_max 1 N*m
+        s.run(1500)  # no odrivetool step
+        tag = f"cap_{lim:g}A"
+        print(f"{tag}_driver_cap: {s.fw.odrive()['driver_cap']:.4f} N*m")
+        print(f"{tag}_driver_reason: {s.fw.odrive()['driver_reason']} code (9 = current_lim)")
+        print(f"{tag}_start_status: {s.start(2)} status (1 = refused)")
+        s.run(3000)
+        print(f"{tag}_torque_ticks: {s.torque_ticks} ticks")
+        print(f"{tag}_cut_ticks: {s.cut} ticks")
+        print(f"{tag}_asked_max: {s.asked_max:.4f} N*m")
+        print(f"{tag}_applied_max: {s.applied_max:.4f} N*m")
 
 
 def finding_old_replies() -> None:
     for fmt in ("0.5.6", "0.5.3", "0.5.2"):
         s = Session(reply_format=fmt)
-        s.run(1300)
-        s.manual_closed_loop()
-        s.run(2000)
+        s.run(1500)
         c = s.fw.counters()
-        ready = s.fw.odrive()["driver_ready"]
-        print(f"replies_{fmt}_missed: {c['odrive_missed_replies']} replies in 3.3 s")
-        print(f"replies_{fmt}_driver_ready: {int(ready)} bool")
+        print(f"replies_{fmt}_missed: {c['odrive_missed_replies']} replies in 1.5 s")
+        print(f"replies_{fmt}_driver_reason: {s.fw.odrive()['driver_reason']} code "
+              "(0 = ok, 3 = firmware version)")
+        print(f"replies_{fmt}_start_status: {s.start(1)} status (0 = started, 1 = refused)")
 
 
 def _xor(text: str) -> int:
@@ -120,44 +134,103 @@ def _xor(text: str) -> int:
     return x
 
 
-def finding_damage() -> None:
-    """Single-byte damages of one `c` line, sent after a good line of 0.1 N*m."""
-    line = "c 0 0.3000"
-    good = f"{line}*{_xor(line)}\n"
-    ran_other = 0
-    damages = 0
-    od = up.upstream_odrive()
+def _damages(good: str) -> list[str]:
+    """Each byte before the line end replaced by ';' or '!', or dropped."""
+    out = []
     for i in range(len(good) - 1):
-        for kind in ("semicolon", "bang", "drop"):
-            if kind == "drop":
-                bad = good[:i] + good[i + 1:]
-            else:
-                bad = good[:i] + (";" if kind == "semicolon" else "!") + good[i + 1:]
-            base = "c 0 0.1000"
-            od.rx(f"{base}*{_xor(base)}\n".encode())
-            od.step(3000)
-            od.rx(bad.encode())
-            od.step(3000)
-            od.tx()
-            got = od.state()["input_torque"]
-            damages += 1
-            if got not in (np.float32(0.1), np.float32(0.3)):
-                ran_other += 1
-            elif got == np.float32(0.3) and bad != good and "*" not in bad:
-                pass  # ran unchecked with the right value
-    print(f"damage_lines: {damages} lines")
-    print(f"damage_ran_other_torque: {ran_other} lines")
+        out += [good[:i] + ";" + good[i + 1:], good[:i] + "!" + good[i + 1:], good[:i] + good[i + 1:]]
+    return out
+
+
+def _line(value: str, space: bool) -> str:
+    body = f"c 0 {value}" + (" " if space else "")
+    return f"{body}*{_xor(body)}\n"
+
+
+def finding_damage() -> None:
+    """Single-byte damages of one `c` line after a good one; then = 6d6c1be's format, now = ours.
+
+    ran_other: the ODrive ran a torque that was neither the previous nor the
+    asked one; above_asked: one of larger magnitude than asked (and than the
+    previous); kept_old_zero: a damaged zero left the previous torque in
+    force (then: for a refresh period; now the zero goes out twice).
+    """
+    od = up.upstream_odrive()
+    for tag, space, twice in (("then", False, False), ("now", True, True)):
+        ran_other = above = lines = 0
+        for prev, asked in (("0.1000", "0.3000"), ("0.5000", "0.3000"), ("1.0000", "0.0000")):
+            for bad in _damages(_line(asked, space)):
+                od.rx(_line(prev, space).encode())
+                od.step(3000)
+                od.rx(bad.encode())
+                od.step(3000)
+                if twice and asked == "0.0000":
+                    od.rx(_line(asked, space).encode())  # the firmware's second zero
+                    od.step(3000)
+                od.tx()
+                got = od.state()["input_torque"]
+                lines += 1
+                p_, a_ = np.float32(float(prev)), np.float32(float(asked))
+                if got not in (p_, a_):
+                    ran_other += 1
+                if abs(got) > max(abs(a_), abs(p_)) * (1 + 1e-7) or (
+                        abs(got) > abs(a_) * (1 + 1e-7) and asked == "0.0000"):
+                    above += 1
+        print(f"damage_{tag}_lines: {lines} lines")
+        print(f"damage_{tag}_ran_other_torque: {ran_other} lines")
+        print(f"damage_{tag}_above_asked_after_refresh_window: {above} lines")
+
+
+def session(swings: int) -> None:
+    """Issue 22's session: boot after the ODrive, Start, swings, Stop, e-stop, motor failure, recovery."""
+    s = Session(config={})  # the rig's config: motor_max 1 N*m, one-way cable
+    s.run(1500)
+    statuses = [s.start(1)]
+    t_end = s.t_us + int(swings * 2.2e6)
+    crossings = 0
+    last_sign = 0
+    while s.t_us < t_end and crossings < swings:
+        s.run(1)
+        sign = 1 if s.theta > 0 else -1
+        if last_sign < 0 < sign:
+            crossings += 1
+        last_sign = sign
+    print(f"session_swings: {crossings} swings")
+    s.run(50, rx=P.encode_frame(P.Stop(), seq=2))
+    idle_after_stop = s.od.state()["state"]
+    statuses.append(s.start(3))
+    s.run(200)
+    s.run(50, rx=P.encode_frame(P.Estop(), seq=4))
+    idle_after_estop = s.od.state()["state"]
+    s.run(10, rx=P.encode_frame(P.ClearFaults(), seq=5))
+    statuses.append(s.start(6))
+    s.run(200)
+    s.od.motor_fault(0x1000)
+    s.run(100)
+    faulted = int(bool(s.fw.errors & P.ErrorBit.MOTOR))
+    s.run(60, rx=P.encode_frame(P.ClearFaults(), seq=7))
+    statuses.append(s.start(8))
+    s.run(500)
+    c = s.fw.counters()
+    print(f"session_start_statuses: {','.join(map(str, statuses))} status (0 = started)")
+    print(f"session_state_after_stop: {idle_after_stop} state (1 = idle)")
+    print(f"session_state_after_estop: {idle_after_estop} state (1 = idle)")
+    print(f"session_motor_failure_latched: {faulted} bool")
+    print(f"session_running_after_recovery: {int(s.fw.mode == P.Mode.RUNNING)} bool")
+    print(f"session_missed_replies: {c['odrive_missed_replies']} replies")
+    print(f"session_torque_ticks: {s.torque_ticks} ticks")
+    print(f"session_cut_ticks: {s.cut} ticks")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tiny", action="store_true",
-                    help="accepted for tests/test_benches.py: each finding is already one short run")
-    ap.parse_args()
+    ap.add_argument("--tiny", action="store_true", help="a 3-swing session (tests/test_benches.py)")
+    args = ap.parse_args()
     finding_watchdog_latch()
     finding_torque_cap()
     finding_old_replies()
     finding_damage()
+    session(3 if args.tiny else 20)
 
 
 if __name__ == "__main__":

@@ -208,14 +208,16 @@ class SimOdrive {
   }
 
   // The settings the driver reads at connect, as docs/rig.md sets them ("%f"
-  // for floats, as upstream prints them); "" for any other property.
+  // for floats, as upstream prints them), but for current_lim: this ODrive
+  // clamps no torque, so it reports a limit no test's motor_max reaches.
+  // "" for any other property.
   std::string setting(const std::string& name) const {
     char wd[32];
     std::snprintf(wd, sizeof wd, "%f", static_cast<double>(watchdog_us_) * 1e-6);
     const std::pair<const char*, std::string> table[] = {
         {"fw_version_major", "0"}, {"fw_version_minor", "5"}, {"fw_version_revision", "6"},
         {"axis0.motor.config.torque_constant", "0.030630"},
-        {"axis0.motor.config.current_lim", "35.000000"},
+        {"axis0.motor.config.current_lim", "1000.000000"},
         {"axis0.controller.config.control_mode", "1"}, {"axis0.controller.config.input_mode", "1"},
         {"axis0.config.enable_watchdog", "1"}, {"axis0.config.watchdog_timeout", wd},
         {"axis0.controller.config.enable_torque_mode_vel_limit", "1"},
@@ -416,6 +418,9 @@ class FirmwareSim {
       py::dict d = legswing_bind::state_dict(wire_->odrive().state());
       d["driver_ready"] = odrive_.ready();
       d["driver_faulted"] = odrive_.faulted();
+      d["driver_reason"] = odrive_.reason();
+      d["driver_cap"] = odrive_.cap_nm();
+      d["driver_armed"] = odrive_.armed();
       return d;
     }
     py::dict d;

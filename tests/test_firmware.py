@@ -186,8 +186,9 @@ def test_odrive_sent_on_change_plus_keepalive_not_every_tick():
     lines = rig.fw.take_uart().decode().splitlines()
     torque_lines = [ln for ln in lines if ln.startswith("c 0 ")]
     assert len(torque_lines) == 50
-    assert set(torque_lines) == {"c 0 0.0000*77"}  # XOR checksum of "c 0 0.0000" = 77
-    assert len([ln for ln in lines if ln.startswith("r axis0.")]) == 40  # 25 ms poll
+    assert set(torque_lines) == {"c 0 0.0000 *109"}  # XOR checksum of "c 0 0.0000 " = 109
+    polls = [ln for ln in lines if ln.startswith(("r axis0.error", "r axis0.current_state"))]
+    assert len(polls) == 40  # 25 ms poll
     # a pulse: one command when it starts, one when it ends, refresh in between
     rig.command(p.Start())
     rig.run(200)

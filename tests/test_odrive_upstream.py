@@ -104,24 +104,51 @@ def test_injected_motor_failure_disarms():
     assert not s["armed"] and s["state"] == up.AXIS_STATE_IDLE and s["error"] & 0x40  # MOTOR_FAILED
 
 
-def _run(fw, ms: int, t0: int, rx: bytes = b"") -> int:
+def _run(fw, ms: int, t0: int, rx: bytes = b"", out: list | None = None) -> int:
     for i in range(ms):
-        fw.tick(t0 + 1000 * i, imu=(0.0, 0.0) if i % 10 == 0 else None, rx=rx if i == 0 else b"")
+        tx, _, _ = fw.tick(t0 + 1000 * i, imu=(0.0, 0.0) if i % 10 == 0 else None,
+                           rx=rx if i == 0 else b"")
+        if out is not None:
+            out.append(bytes(tx))
     return t0 + 1000 * ms
+
+
+def _replies(chunks: list) -> list:
+    dec = p.FrameDecoder()
+    return [m for m in dec.feed(b"".join(chunks)) if not isinstance(m, p.Telemetry)]
+
+
+def _booted(setup: dict | None = None, fmt: str = "0.5.6", config: dict | None = None):
+    """The Teensy boots 0.71 s after the ODrive (issue 22), then 1.5 s pass: no odrivetool step."""
+    od = up.upstream_odrive(setup, fmt)
+    od.step(710_000)
+    if (setup or {}).get("enable_watchdog", True):
+        assert od.state()["error"] == up.AXIS_ERROR_WATCHDOG_TIMER_EXPIRED
+    fw = _native.Firmware(config or {}, odrive=od)
+    out: list = []
+    t = _run(fw, 1500, 1000, out=out)
+    return od, fw, t, out
+
+
+def _start(fw, t: int, seq: int, out: list) -> tuple[int, p.Ack]:
+    """A Start, ticked until its Ack (it waits for the ODrive to arm)."""
+    mark = len(out)
+    t = _run(fw, 1, t, rx=p.encode_frame(p.Start(), seq=seq), out=out)
+    for _ in range(1100):
+        acks = [m for m in _replies(out[mark:]) if isinstance(m, p.Ack) and m.req_seq == seq]
+        if acks:
+            return t, acks[0]
+        t = _run(fw, 1, t, out=out)
+    raise AssertionError("no Ack to Start")
 
 
 def test_real_driver_torque_lines_all_parsed_by_upstream():
     """The firmware's lines at the baud rate: each `c` sets input_torque to the text's float."""
-    od = up.upstream_odrive()
-    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0}, odrive=od)
-    t = _run(fw, 200, 1000)
-    od.clear_errors()
-    od.request_state(up.AXIS_STATE_CLOSED_LOOP_CONTROL)
-    t = _run(fw, 2000, t)  # the DC calibration; the refresh feeds the watchdog
+    od, fw, t, out = _booted()
     fw.take_uart()
-    assert od.state()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL
-    t = _run(fw, 100, t, rx=p.encode_frame(p.ClearFaults(), seq=1))
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Start(), seq=2))
+    t, ack = _start(fw, t, 2, out)
+    assert ack.status == p.CommandStatus.OK
+    t = _run(fw, 5, t)
     lines = fw.take_uart().decode().splitlines()
     sent = [float(ln.split()[2].split("*")[0]) for ln in lines if ln.startswith("c 0 ")]
     assert sent and sent[-1] != 0.0
@@ -131,70 +158,97 @@ def test_real_driver_torque_lines_all_parsed_by_upstream():
 
 
 @pytest.mark.parametrize("fmt", ["0.5.3", "0.5.2"])
-def test_older_reply_formats_are_emulated_and_today_unreadable(fmt):
-    """0.5.1-0.5.3's 'd' suffix (and 0.5.2's missing line end): the driver reads none."""
+def test_older_firmware_is_read_and_refused_by_its_version(fmt):
+    """0.5.1-0.5.3's 'd' suffix (and 0.5.2's missing line end) are read: refused as too old."""
     od = up.upstream_odrive(reply_format=fmt)
     reply = _send(od, f"r axis0.error*{_xor('r axis0.error')}\n", 50)
     want = f"0d*{_xor('0d')}" + ("" if fmt == "0.5.2" else "\r\n")
     assert reply == want.encode()
-    fw = _native.Firmware({}, odrive=od)
-    _run(fw, 300, 1000)
-    assert fw.counters()["odrive_missed_replies"] >= 10 and not fw.odrive()["driver_ready"]
+    od, fw, t, out = _booted(fmt=fmt)
+    assert fw.odrive()["driver_reason"] == p.OdriveReason.FIRMWARE_VERSION
+    info = [m for m in _replies(out) if isinstance(m, p.OdriveInfo)]
+    assert info and info[-1].complete and info[-1].fw_version_revision == int(fmt[-1])
+    assert info[-1].reason == p.OdriveReason.FIRMWARE_VERSION
+    t, ack = _start(fw, t, 1, out)
+    assert ack.status == p.CommandStatus.FAULTED and od.state()["state"] != 8
 
 
-def test_firmware_connects_through_the_power_up_latch_by_itself():
-    """Teensy boots 0.71 s after the ODrive: latch cleared, closed loop requested, Start works."""
-    od = up.upstream_odrive()
-    od.step(710_000)
-    assert od.state()["error"] == up.AXIS_ERROR_WATCHDOG_TIMER_EXPIRED
-    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 20.0}, odrive=od)
-    t = _run(fw, 1500, 1000)  # no odrivetool step
+def test_firmware_clears_the_power_up_latch_and_arms_on_start_by_itself():
+    """Teensy boots 0.71 s after the ODrive: latch cleared while idle, Start arms, Stop idles."""
+    od, fw, t, out = _booted({"current_lim": 35.0}, config={"motor_min": 0.0, "motor_max": 1.0})
     s = od.state()
-    assert s["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL and s["error"] == 0
-    assert fw.odrive()["driver_ready"] and fw.errors == 0
+    assert s["state"] == up.AXIS_STATE_IDLE and s["error"] == 0 and fw.errors == 0
+    assert fw.odrive()["driver_reason"] == p.OdriveReason.OK and not fw.odrive()["driver_ready"]
     lines = fw.take_uart().decode().splitlines()
-    assert sum(ln.startswith("sc") for ln in lines) == 1
-    assert sum(ln.startswith("w axis0.requested_state 8") for ln in lines) >= 1
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Start(), seq=1))
-    assert fw.mode == p.Mode.RUNNING and od.state()["torque"] != 0.0
+    assert sum(ln.startswith("sc") for ln in lines) >= 1
+    assert not any(ln.startswith("w axis0.requested_state") for ln in lines)
+    t, ack = _start(fw, t, 1, out)  # no odrivetool step
+    assert ack.status == p.CommandStatus.OK and fw.mode == p.Mode.RUNNING
+    t = _run(fw, 5, t)
+    s = od.state()
+    assert s["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL and s["torque"] != 0.0
+    t = _run(fw, 50, t, rx=p.encode_frame(p.Stop(), seq=2))
+    s = od.state()
+    assert s["state"] == up.AXIS_STATE_IDLE and s["torque"] == 0.0 and s["input_torque"] == 0.0
 
 
-def test_a_watchdog_trip_after_connecting_is_a_fault():
-    od = up.upstream_odrive()
-    od.step(710_000)
-    fw = _native.Firmware({}, odrive=od)
-    _run(fw, 1500, 1000)
-    assert fw.odrive()["driver_ready"]
-    od.motor_fault(0x1000)  # DRV fault: axis MOTOR_FAILED
-    _run(fw, 100, 1_600_000)
-    assert fw.errors & p.ErrorBit.MOTOR and not fw.odrive()["driver_ready"]
+@pytest.mark.parametrize(("setup", "reason"), [
+    ({"current_lim": up.DEFAULT_CURRENT_LIM}, p.OdriveReason.CURRENT_LIM),
+    ({"enable_watchdog": False}, p.OdriveReason.WATCHDOG_OFF),
+    ({"enable_torque_mode_vel_limit": False}, p.OdriveReason.VEL_LIMIT),
+])
+def test_a_wrong_setting_refuses_start_with_its_reason(setup, reason):
+    od, fw, t, out = _booted(setup)
+    assert fw.odrive()["driver_reason"] == reason
+    t, ack = _start(fw, t, 1, out)
+    assert ack.status == p.CommandStatus.FAULTED and fw.mode == p.Mode.IDLE
+    t = _run(fw, 20, t, out=out)
+    tel = [m for m in p.FrameDecoder().feed(b"".join(out)) if isinstance(m, p.Telemetry)]
+    assert tel[-1].motor_reason == reason and tel[-1].motor_torque == 0.0
+    assert od.state()["state"] == up.AXIS_STATE_IDLE and od.state()["input_torque"] == 0.0
+
+
+def test_torque_cap_known_to_the_firmware():
+    """Telemetry reports the cap min(motor_max, current_lim x torque_constant) and what was asked."""
+    od, fw, t, out = _booted({"current_lim": 35.0}, config={"motor_min": 0.0, "motor_max": 1.0})
+    assert fw.odrive()["driver_cap"] == pytest.approx(35.0 * KT, abs=2e-4)
+    t = _run(fw, 1, t, rx=p.encode_frame(p.GetConfig(), seq=9), out=out)
+    t = _run(fw, 5, t, out=out)
+    info = [m for m in _replies(out) if isinstance(m, p.OdriveInfo) and m.req_seq == 9]
+    assert info and info[0].complete and info[0].current_lim == 35.0
+    assert info[0].motor_cap == 1.0 and info[0].torque_constant == pytest.approx(KT, abs=1e-6)
+    tel = [m for m in p.FrameDecoder().feed(b"".join(out)) if isinstance(m, p.Telemetry)]
+    assert tel[-1].motor_cap == 1.0 and tel[-1].motor_reason == p.OdriveReason.OK
 
 
 def test_session_start_stop_estop_motor_failure_recovery():
-    """Boot after the ODrive, Start, Stop, e-stop, an injected motor failure, recovery."""
-    od = up.upstream_odrive()
-    od.step(710_000)
-    fw = _native.Firmware({"motor_min": -20.0, "motor_max": 1.0}, odrive=od)
-    t = _run(fw, 1500, 1000)
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Start(), seq=1))
-    assert fw.mode == p.Mode.RUNNING
+    """Boot after the ODrive, Start, Stop, e-stop, an injected motor failure, recovery: no odrivetool."""
+    od, fw, t, out = _booted(config={"motor_min": 0.0, "motor_max": 1.0})
+    t, ack = _start(fw, t, 1, out)
+    assert ack.status == p.CommandStatus.OK and fw.mode == p.Mode.RUNNING
+    t = _run(fw, 3, t)
     s = od.state()  # under rig.md's current_lim the cap (1.07 N*m) does not cut
     assert s["input_torque"] > 0.0 and s["torque"] == pytest.approx(s["input_torque"], rel=1e-6)
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Stop(), seq=2))
+    t = _run(fw, 50, t, rx=p.encode_frame(p.Stop(), seq=2))
     assert fw.mode == p.Mode.IDLE and od.state()["torque"] == 0.0
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Start(), seq=3))
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Estop(), seq=4))
+    assert od.state()["state"] == up.AXIS_STATE_IDLE
+    t, ack = _start(fw, t, 3, out)
+    assert ack.status == p.CommandStatus.OK
+    t = _run(fw, 50, t, rx=p.encode_frame(p.Estop(), seq=4))
     assert fw.errors & p.ErrorBit.ESTOP and od.state()["torque"] == 0.0
+    assert od.state()["state"] == up.AXIS_STATE_IDLE
     t = _run(fw, 5, t, rx=p.encode_frame(p.ClearFaults(), seq=5))
     assert fw.errors == 0
-    od.motor_fault(0x1000)
+    t, ack = _start(fw, t, 6, out)
+    assert ack.status == p.CommandStatus.OK
+    od.motor_fault(0x1000)  # DRV fault: axis MOTOR_FAILED, the ODrive disarms
     t = _run(fw, 100, t)
     assert fw.errors & p.ErrorBit.MOTOR and od.state()["torque"] == 0.0
-    # recovery, as rig.md says: clear the ODrive, closed loop, then ClearFaults
-    od.clear_errors()
-    od.request_state(up.AXIS_STATE_CLOSED_LOOP_CONTROL)
-    t = _run(fw, 100, t)
-    t = _run(fw, 5, t, rx=p.encode_frame(p.ClearFaults(), seq=6))
-    assert fw.errors == 0 and fw.odrive()["driver_ready"]
-    t = _run(fw, 5, t, rx=p.encode_frame(p.Start(), seq=7))
-    assert fw.mode == p.Mode.RUNNING
+    assert fw.odrive()["driver_reason"] == p.OdriveReason.AXIS_ERROR
+    # recovery from the host alone: ClearFaults clears the ODrive too, Start arms it
+    t = _run(fw, 60, t, rx=p.encode_frame(p.ClearFaults(), seq=7))
+    assert fw.errors == 0 and od.state()["error"] == 0
+    t, ack = _start(fw, t, 8, out)
+    assert ack.status == p.CommandStatus.OK and fw.mode == p.Mode.RUNNING
+    t = _run(fw, 5, t)
+    assert od.state()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL

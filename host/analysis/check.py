@@ -16,7 +16,12 @@ go, then checks, each finding with its fix:
   every speed peak |θ| must be small, and the crossings go both ways;
 - the ODrive answers and is in the expected state (``motor_state`` in the
   telemetry: idle or closed loop disarmed, closed loop armed; silent, an axis
-  error or a calibration in progress fail).
+  error or a calibration in progress fail);
+- each ODrive setting the firmware read at connect (the OdriveInfo reply in
+  the sidecar: version, torque_constant, current_lim, modes, watchdog,
+  torque-mode velocity limit) and the torque cap, each mismatch with its
+  odrivetool fix (:mod:`legswing.host.analysis.odrive_check`); without that
+  reply, the firmware's verdict (``motor_reason``) in one line.
 
 The mounting checks are skipped on the SIH image (``motor_state``
 simulated): its IMU model undoes rig_config() by construction, and until a
@@ -35,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from legswing.host.analysis import odrive_check
 from legswing.host.run.read import Run
 from legswing.host.wire import codec as P
 
@@ -84,11 +90,29 @@ def check_run(run: Run, *, armed: bool = False) -> list[Finding]:
     seconds = float(t[-1]) + TICK_US * 1e-6
     findings = [_imu(run, seconds), _timing(run)]
     trial = _trial(run)
+    settings = odrive_settings(run)
     if trial is not None:  # a driven pendulum says nothing about the mounting
-        return [*findings, trial, _odrive(run, True)]
+        return [*findings, trial, _odrive(run, True), *settings]
     if _simulated(run):
         return [*findings, _sih_mounting(run), _odrive(run, armed)]
-    return [*findings, *_motion(run, t, seconds), _odrive(run, armed)]
+    return [*findings, *_motion(run, t, seconds), _odrive(run, armed), *settings]
+
+
+def odrive_settings(run: Run) -> list[Finding]:
+    """The ODrive's settings as the firmware read them, one finding each (module docstring)."""
+    info = run.sidecar.get("odrive")
+    if info and int(info.get("complete", 0)) == 1:
+        return [Finding(f"ODrive {r.name}", r.ok, f"{r.value} (wanted {r.wanted})", r.fix)
+                for r in odrive_check.rows(info)]
+    reasons = _col(run, "motor_reason") if "motor_reason" in run.columns else np.array([])
+    seen = reasons[~np.isnan(reasons)]
+    if not seen.size:
+        return []
+    code = int(seen[-1])
+    ok = code in (P.OdriveReason.OK, P.OdriveReason.SIMULATED)
+    return [Finding("ODrive settings", ok, odrive_check.reason_line(code),
+                    "" if ok else "fix the setting named, then power-cycle the Teensy "
+                    "(it reads the ODrive's settings at connect)")]
 
 
 def _trial(run: Run) -> Finding | None:

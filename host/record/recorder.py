@@ -3,9 +3,9 @@
 One :class:`Recorder` per run, fed by the live logger (``legswing log``) or
 by a raw capture (``legswing decode``): bytes in, CSV rows and sidecar out.
 Replies found in the stream fill the sidecar (Identity -> ``firmware``,
-Config -> ``config``, ParamAll -> ``params`` and ``param_snapshots``), so a
-raw capture, which holds the logger's start-up handshake too, decodes into
-the same sidecar.
+Config -> ``config``, OdriveInfo -> ``odrive``, ParamAll -> ``params`` and
+``param_snapshots``), so a raw capture, which holds the logger's start-up
+handshake too, decodes into the same sidecar.
 """
 
 from __future__ import annotations
@@ -362,6 +362,9 @@ class Recorder:
             self._identity(msg)
         elif isinstance(msg, P.Config):
             self.sidecar["config"] = _fields(msg)
+        elif isinstance(msg, P.OdriveInfo):  # the settings the firmware read (odrive_check)
+            if msg.complete or "odrive" not in self.sidecar:
+                self.sidecar["odrive"] = _fields(msg)
         elif isinstance(msg, P.ParamAll):
             values = param_mapping(msg.values)
             # a snapshot records a change: the set already in force (the last

@@ -21,6 +21,9 @@ from legswing.host.wire.bulk import PLAIN_DTYPE, BulkFrameDecoder, PlainTelemetr
 # without decoding the frame: the twin watches every frame for a fault.
 _MODE_AT = PLAIN_DTYPE.fields["mode"][1]
 _ERRORS_AT = PLAIN_DTYPE.fields["errors"][1]
+# A Start waits for the motor driver to arm the ODrive, at most 1 s
+# (App::kArmTimeoutUs): the twin ticks on until its Ack.
+START_ARM_TICKS = 1100
 
 
 class Device:
@@ -38,6 +41,7 @@ class Device:
         self.rising_events = 0
         self.frames_sent = 0
         self.fault: tuple[int, float] | None = None  # (error bits, s) of the first FAULT frame
+        self.acked: set[int] = set()  # req_seq of every Ack the firmware sent
         self.loop_seconds = 0.0  # time spent in free_run's ticks
         self._pace_origin: tuple[float, int] | None = None
         self._logger: LoggerHandle | None = None
@@ -90,6 +94,8 @@ class Device:
                 self.frames_sent += 1
                 if self.fault is None and msg.raw[_MODE_AT] == P.Mode.FAULT:
                     self._faulted(int.from_bytes(msg.raw[_ERRORS_AT:_ERRORS_AT + 4], "little"))
+            elif isinstance(msg, P.Ack):
+                self.acked.add(msg.req_seq)
             elif isinstance(msg, P.Telemetry):
                 self.frames_sent += 1
                 if msg.mode == P.Mode.RUNNING:
@@ -206,7 +212,12 @@ class Device:
             frame = self.next_frame(REPLY_TIMEOUT_S)
             if frame is None:
                 raise TwinError(f"{type(msg).__name__} did not arrive through the logger")
-            self.step(frame)  # the firmware answers within this tick
+            self.step(frame)  # the firmware answers within this tick ...
+            if isinstance(msg, P.Start):  # ... but a Start once the ODrive is armed
+                for _ in range(START_ARM_TICKS):
+                    if seq in self.acked:
+                        break
+                    self.step()
             try:
                 return await_relay_reply(conn, seq, msg, REPLY_TIMEOUT_S)
             except CommandError as exc:

@@ -197,7 +197,9 @@ OdriveAscii::OdriveAscii(Link& uart, const OdriveConfig& config)
       arm_us_(0),
       now_us_(0),
       idle_clear_us_(0),
-      idle_cleared_(false) {}
+      idle_cleared_(false),
+      ours_(false),
+      idle_sent_(false) {}
 
 // The settings' verdict, the first failing check (proto::OdriveReason codes).
 uint8_t OdriveAscii::judge() const {
@@ -264,9 +266,9 @@ uint8_t OdriveAscii::state() const {
   return 4;  // calibrating, startup, ...
 }
 
+// A status not read again yet (after a clear) is for the arming to wait for.
 bool OdriveAscii::can_arm() const {
-  return read_ == kSettingCount && verdict_ == kReasonOk && have_error_ && have_state_ &&
-         !faulted();
+  return read_ == kSettingCount && verdict_ == kReasonOk && !faulted();
 }
 
 bool OdriveAscii::ready() const { return want_closed_ && confirmed_ && can_arm(); }
@@ -277,6 +279,7 @@ void OdriveAscii::set_closed_loop(bool on) {
   want_closed_ = on;
   confirmed_ = false;
   requested_ = false;
+  idle_sent_ = false;
   clears_ = 0;
   arm_us_ = now_us_;
   // Already in closed loop with no error, and no idle request out: armed.
@@ -360,6 +363,16 @@ void OdriveAscii::handle_line() {
   }
   if (want_closed_ && have_error_ && have_state_ && axis_error_ == 0 && axis_state_ == kClosedLoop) {
     confirmed_ = true;
+    ours_ = true;
+  }
+  if (!want_closed_ && pending_query_ == kQueryState) {
+    if (axis_state_ == kIdle) ours_ = false;
+    // Still in closed loop when asked well after the idle request: it was
+    // not taken (it is sent again later), so an arming need not wait for it.
+    if (requested_ && axis_state_ == kClosedLoop &&
+        static_cast<uint32_t>(query_us_ - request_us_) >= kRequestTakesUs) {
+      requested_ = false;
+    }
   }
 }
 
@@ -477,12 +490,14 @@ bool OdriveAscii::send_state_step(uint32_t now_us) {
       stale_ = waiting_;
       return true;
     }
-    // Idle only after the zero torque went out.
-    if (!have_state_ || axis_state_ != kClosedLoop || last_q_ != 0 || zero_again_ ||
-        (requested_ && !retry)) {
+    // Idle, once the zero torque went out, for a drive this driver armed
+    // (one found in closed loop at power-up is not ours to change).
+    if (!ours_ || !have_state_ || axis_state_ != kClosedLoop || last_q_ != 0 || zero_again_ ||
+        (idle_sent_ && static_cast<uint32_t>(now_us - request_us_) < kRequestRetryUs)) {
       return false;
     }
     if (!send_request(kIdle)) return false;
+    idle_sent_ = true;
   }
   requested_ = true;
   request_us_ = now_us;
@@ -521,8 +536,10 @@ bool OdriveAscii::update(uint32_t now_us, double motor_nm) {
     return false;  // UART busy: retried next tick
   }
   if (send_state_step(now_us)) return false;
+  // Settings one after the other, an unknown status at once, else one
+  // query per poll period.
   if (!waiting_ && (!polled_any_ || static_cast<uint32_t>(now_us - last_poll_us_) >= cfg_.poll_us ||
-                    read_ < kSettingCount)) {
+                    read_ < kSettingCount || !have_error_ || !have_state_)) {
     send_query(now_us);
   }
   return false;

@@ -34,9 +34,11 @@
 // latches WATCHDOG_TIMER_EXPIRED (0x800): while disarmed, and when arming,
 // a watchdog-only error is cleared (`sc`) and is no fault.
 // Arming (set_closed_loop(true)): clear a watchdog-only latch, request
-// closed loop, ready() once it is confirmed. Disarming: zero torque, then
-// idle is requested (and again while the drive reports closed loop). Armed,
-// any error or a state other than closed loop is a fault.
+// closed loop, ready() once it is confirmed (at once if the drive is in
+// closed loop with no error and no idle request is out). Disarming: zero
+// torque (twice), then idle is requested, again every retry period while the
+// drive reports closed loop, if this driver armed it. Armed, any error or a
+// state other than closed loop is a fault.
 // Older firmware: 0.5.1-0.5.3 print enums with a 'd' suffix and 0.5.2 ends
 // a reply with no line end; both are read (an unterminated reply is taken
 // at the reply timeout) so that the version can be refused by name.
@@ -134,6 +136,7 @@ class OdriveAscii : public Motor {
   static constexpr uint32_t kWatchdogExpired = 0x800;  // AXIS_ERROR_WATCHDOG_TIMER_EXPIRED
   static constexpr uint8_t kMaxClears = 3;    // per arming
   static constexpr uint32_t kRequestRetryUs = 500000;
+  static constexpr uint32_t kRequestTakesUs = 5000;  // upstream's axis thread acts within a tick
   static constexpr uint8_t kQueryError = kSettingCount;
   static constexpr uint8_t kQueryState = kSettingCount + 1;
 
@@ -185,6 +188,8 @@ class OdriveAscii : public Motor {
   uint32_t now_us_;
   uint32_t idle_clear_us_;
   bool idle_cleared_;
+  bool ours_;             ///< this driver armed the drive, and it has not been seen idle since
+  bool idle_sent_;        ///< an idle request went out since the disarming
 };
 
 }  // namespace app
