@@ -66,12 +66,12 @@ def latency_ms(kind: str, n: int, phase: int) -> tuple[float, float]:
     """(host write -> ODrive at zero torque with the e-stop latched,
     Estop's last byte on the device -> e-stop latched in the core), in ms."""
     b = Bench()
-    for _ in range(CONNECT_TICKS):  # the driver clears the latch and gets closed loop
-        if b.fw.odrive()["driver_ready"]:
+    for _ in range(CONNECT_TICKS):  # the driver reads the drive's settings
+        if b.fw.odrive()["driver_reason"] == P.OdriveReason.OK:
             break
         b.tick()
     b.tick(P.encode_frame(P.Start(), seq=1))
-    for _ in range(50):
+    for _ in range(CONNECT_TICKS):  # the Start arms the drive (closed loop), then the trial
         if b.torque != 0.0:
             break
         b.tick()

@@ -33,6 +33,7 @@ from legswing.host.target.odrive_build import OdriveBuildError  # noqa: E402
 from legswing.host.twin import odrive_upstream as up  # noqa: E402
 
 CONNECT_TICKS = 3000
+STATUS_QUERIES = ("r axis0.error", "r axis0.current_state")  # not the settings read at connect
 SAW_STEPS = 4000  # distinct torques: 0.1000 .. 0.4999 N*m, under the rig's 1.07 N*m cap
 
 
@@ -45,7 +46,7 @@ def run(seconds: float) -> dict[str, float]:
     odrive = up.powered_odrive()
     driver = _native.OdriveDriver(odrive)
     t_us = 1000
-    for _ in range(CONNECT_TICKS):  # the driver clears the latch and gets closed loop
+    for _ in range(CONNECT_TICKS):  # connect, clear the power-up latch, arm (closed loop)
         driver.tick(t_us, 0.0)
         t_us += 1000
         if driver.ready:
@@ -65,7 +66,7 @@ def run(seconds: float) -> dict[str, float]:
         t_us += 1000
         decided[float(np.float32(round(nm, 4)))] = k
         lines = driver.take_uart().decode(errors="replace").splitlines()
-        poll_ticks += [k] * sum(ln.startswith("r axis0.") for ln in lines)
+        poll_ticks += [k] * sum(ln.startswith(STATUS_QUERIES) for ln in lines)
         now = float(odrive.state()["input_torque"])  # after the wire up to this tick's start
         if now in decided:
             if now != held:

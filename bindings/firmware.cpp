@@ -15,6 +15,8 @@
 #include <pybind11/stl.h>
 
 #include <cstdlib>
+#include <cstdio>
+#include <utility>
 #include <deque>
 #include <memory>
 #include <string>
@@ -183,7 +185,7 @@ class FirmwareSim {
         config_(config_from(config)),
         board_(serial, boot_id),
         wire_(wire_for(odrive)),
-        odrive_(uart_, app::odrive_default_config(config_.motor_refresh_us)),
+        odrive_(uart_, app::odrive_default_config(config_.motor_refresh_us, config_.motor_max)),
         app_(imu_, motor(), host_, clock_, config_,
              app::BuildInfo{version_.c_str(), flags_.c_str()}, &board_) {
     app_.begin();
@@ -286,6 +288,9 @@ class FirmwareSim {
     py::dict d = legswing_bind::state_dict(wire_->odrive().state());
     d["driver_ready"] = odrive_.ready();
     d["driver_faulted"] = odrive_.faulted();
+    d["driver_reason"] = odrive_.reason();
+    d["driver_cap"] = odrive_.cap_nm();
+    d["driver_armed"] = odrive_.armed();
     return std::move(d);
   }
 
@@ -331,13 +336,16 @@ class FirmwareSim {
 // (bench/bench_odrive_poll.py).
 class DriverSim {
  public:
-  DriverSim(const std::shared_ptr<legswing_bind::UpstreamOdrive>& odrive, uint32_t refresh_us)
-      : wire_(odrive), driver_(uart_, app::odrive_default_config(refresh_us)) {}
+  DriverSim(const std::shared_ptr<legswing_bind::UpstreamOdrive>& odrive, uint32_t refresh_us,
+            double need_nm)
+      : wire_(odrive), driver_(uart_, app::odrive_default_config(refresh_us, need_nm)) {}
 
   // One tick at t_us: the wire since the last tick, then the driver with this
-  // tick's torque; true if a torque line left.
-  bool tick(uint32_t t_us, double motor_nm) {
+  // tick's torque and whether the drive is wanted armed (as App::tick gives
+  // them); true if a torque line left.
+  bool tick(uint32_t t_us, double motor_nm, bool closed_loop) {
     wire_.advance(t_us, uart_.tx, uart_.rx);
+    driver_.set_closed_loop(closed_loop);
     return driver_.update(t_us, motor_nm);
   }
   py::bytes take_uart() {
@@ -414,9 +422,10 @@ void bind_firmware(py::module_& m) {
       .def("config", &FirmwareSim::config);
   py::class_<DriverSim>(m, "OdriveDriver",
                         "The firmware's OdriveAscii alone, on the UART to an UpstreamOdrive")
-      .def(py::init<const std::shared_ptr<legswing_bind::UpstreamOdrive>&, uint32_t>(),
-           py::arg("odrive"), py::arg("refresh_us") = 20000)
+      .def(py::init<const std::shared_ptr<legswing_bind::UpstreamOdrive>&, uint32_t, double>(),
+           py::arg("odrive"), py::arg("refresh_us") = 20000, py::arg("need_nm") = 1.0)
       .def("tick", &DriverSim::tick, py::arg("t_us"), py::arg("motor_nm"),
+           py::arg("closed_loop") = true,
            "one 1 kHz tick: the wire, then the driver's update -> a torque line left")
       .def("take_uart", &DriverSim::take_uart, "the ASCII sent to the ODrive since the last call")
       .def_property_readonly("ready", &DriverSim::ready)

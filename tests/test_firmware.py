@@ -25,7 +25,9 @@ from tests.odrive_upstream_fixture import require_upstream_odrive
 # A config whose motor can push both ways, so the test pendulum swings
 # under the paper's default (two-sided) torque limits.
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
-CONNECT_TICKS = 1000  # the driver clears the power-up latch and gets closed loop well within
+CONNECT_TICKS = 1000  # the driver reads the drive's settings well within
+REPLY_TICKS = 1000  # a Start is answered once the drive is armed (closed loop confirmed)
+TORQUE_TICKS = 30
 
 
 def odrive_firmware(config: dict | None = None, **kw: object) -> _native.Firmware:
@@ -69,9 +71,10 @@ class Rig:
             self.tick(**kw)
 
     def connect(self) -> None:
-        """Tick until the driver has the ODrive in closed loop (no odrivetool step)."""
+        """Tick until the driver has read the drive's settings and could arm it (a Start
+        then clears the power-up latch and gets closed loop: no odrivetool step)."""
         for _ in range(CONNECT_TICKS):
-            if self.fw.odrive()["driver_ready"]:
+            if self.fw.odrive()["driver_reason"] == p.OdriveReason.OK:
                 return
             self.tick()
         raise AssertionError(f"the driver never connected: {self.fw.odrive()}")
@@ -82,12 +85,21 @@ class Rig:
         seq = self.cmd_seq
         start = len(self.msgs)
         self.tick(rx=p.encode_frame(msg, seq=seq))
-        for _ in range(3):
+        for _ in range(REPLY_TICKS):
             for m in self.msgs[start:]:
                 if not isinstance(m, p.Telemetry) and getattr(m, "req_seq", None) == seq:
                     return m
             self.tick()
         raise AssertionError(f"no reply to {msg}")
+
+    def run_until_torque(self) -> None:
+        """Tick until upstream applies a torque: the line waits its turn in the Teensy's
+        191-byte Serial1 buffer (at most 17 ms at 115200 baud)."""
+        for _ in range(TORQUE_TICKS):
+            if self.torque != 0.0:
+                return
+            self.tick()
+        raise AssertionError("no torque reached the ODrive")
 
     def telemetry(self) -> list[p.Telemetry]:
         return [m for m in self.msgs if isinstance(m, p.Telemetry)]
@@ -114,9 +126,12 @@ def test_the_motor_side_is_chosen_explicitly():
     assert rig.telemetry()[-1].motor_state == p.MotorState.SIMULATED
     with pytest.raises(ValueError, match="needs an ODrive"):
         rig.tick(motor_error=0x40)
-    rig = make_rig()
+    rig = make_rig()  # upstream's own axis0: idle until a Start arms it
+    assert rig.fw.odrive()["state"] == up.AXIS_STATE_IDLE
+    assert rig.command(p.Start()).status == p.CommandStatus.OK
+    rig.run(5)
     assert rig.telemetry()[-1].motor_state == p.MotorState.CLOSED_LOOP
-    assert rig.fw.odrive()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL  # upstream's own axis0
+    assert rig.fw.odrive()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL
 
 
 def test_identify_reports_versions():
@@ -226,13 +241,15 @@ def test_odrive_sent_on_change_plus_keepalive_not_every_tick():
     lines = rig.fw.take_uart().decode().splitlines()
     torque_lines = [ln for ln in lines if ln.startswith("c 0 ")]
     assert len(torque_lines) == 50
-    assert set(torque_lines) == {"c 0 0.0000*77"}  # XOR checksum of "c 0 0.0000" = 77
-    assert len([ln for ln in lines if ln.startswith("r axis0.")]) == 40  # 25 ms poll
+    assert set(torque_lines) == {"c 0 0.0000 *109"}  # XOR checksum of "c 0 0.0000 " = 109
+    polls = [ln for ln in lines if ln.startswith(("r axis0.error", "r axis0.current_state"))]
+    assert len(polls) in (40, 41)  # 25 ms poll (41: the 1000 ticks began on a poll)
     # a pulse: one command when it starts, one when it ends, refresh in between
-    rig.command(p.Start())
+    rig.command(p.Start())  # answered once the drive is armed: zero torque until then
     rig.run(200)
     sent = rig.fw.take_uart().decode().splitlines()
     values = [ln.split()[2].split("*")[0] for ln in sent if ln.startswith("c 0 ")]
+    values = values[next(i for i, v in enumerate(values) if v != "0.0000"):]
     # 31.888 / 7 = 4.5554 (4 decimals) for t_s = 0.1 s, then 0: on change + 20 ms refresh
     first_zero = values.index("0.0000")
     assert set(values[:first_zero]) == {"4.5554"} and set(values[first_zero:]) == {"0.0000"}
@@ -242,8 +259,7 @@ def test_odrive_sent_on_change_plus_keepalive_not_every_tick():
 def test_estop_latched_until_clear():
     rig = make_rig(TWO_WAY)
     rig.command(p.Start())
-    rig.run(3)
-    assert rig.torque != 0.0
+    rig.run_until_torque()
     assert rig.command(p.Estop()).status == 0
     rig.run(5)  # the UART needs ~2 ms to carry the zero command
     assert rig.torque == 0.0 and rig.fw.errors & p.ErrorBit.ESTOP
@@ -257,8 +273,7 @@ def test_estop_latched_until_clear():
 def test_stale_imu_zero_torque_and_latched():
     rig = make_rig(TWO_WAY)
     rig.command(p.Start())
-    rig.run(3)
-    assert rig.torque != 0.0
+    rig.run_until_torque()
     rig.run(60, imu=None)  # stale_timeout 0.05 s (params.hpp default)
     assert rig.fw.errors & p.ErrorBit.SENSOR_STALE and rig.torque == 0.0
     rig.run(20)
@@ -274,7 +289,8 @@ def test_imu_bus_error_and_motor_error_fault():
     assert rig.fw.errors & p.ErrorBit.IMU_BUS and rig.torque == 0.0
     assert rig.telemetry()[-1].imu_errors == 1
     rig.command(p.ClearFaults())
-    rig.run(10, motor_error=0x40)  # any ODrive axis error word
+    assert rig.command(p.Start()).status == p.CommandStatus.OK  # armed again
+    rig.run(10, motor_error=0x40)  # a motor failure of the armed drive (motor.error bits)
     rig.run(60, motor_error=0x40)  # seen at the next 50 ms error poll
     assert rig.fw.errors & p.ErrorBit.MOTOR
     assert rig.telemetry()[-1].app_flags & p.AppFlag.MOTOR_FAULT

@@ -67,8 +67,8 @@ class Pendulum:
         self.k += 1
 
     def connect(self) -> None:
-        for _ in range(CONNECT_TICKS):  # the driver clears the latch and gets closed loop
-            if self.fw.odrive()["driver_ready"]:
+        for _ in range(CONNECT_TICKS):  # the driver reads the drive's settings
+            if self.fw.odrive()["driver_reason"] == p.OdriveReason.OK:
                 return
             self.tick()
         raise AssertionError("the driver never connected")
