@@ -162,7 +162,7 @@ class OdriveSim:
 
         # The ODrive has been powered for a while when the Teensy resets (its
         # watchdog has latched; the firmware clears it and asks for closed loop).
-        self.odrive = upstream_odrive()
+        self.odrive = upstream_odrive(setup.odrive_setup, setup.odrive_release)
         self.odrive.step(int(ODRIVE_LEAD_S * 1e6))
         self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
                                    build_flags=build_flags, serial=twin_serial(),

@@ -89,6 +89,10 @@ class TwinSetup:
     firmware_config: dict[str, float]
     one_way: bool  # the cable can only pull
     odrive_error: int = 0  # axis error bits the simulated ODrive reports (odrive target; for tests)
+    # odrive target: changes to the ODrive's odrivetool set-up (odrive_upstream.RIG_SETUP's keys)
+    # and the release whose replies it gives ("0.5.6", or "0.5.3"/"0.5.2" emulated); for tests
+    odrive_setup: dict[str, Any] = field(default_factory=dict)
+    odrive_release: str = "0.5.6"
     imu_fault: str = "none"  # sih_setup.IMU_FAULTS
     imu_fault_delay_ticks: int = 0  # ticks after the release
 
