@@ -87,6 +87,12 @@ def _examples() -> list[p.Message]:
         p.Config(req_seq=1, theta_axis=2, theta_sign=-1, theta_offset=0.01, omega_axis=0,
                  omega_sign=1, gear_ratio=7.0, motor_sign=1, motor_min=0.0, motor_max=1.0,
                  motor_refresh_us=20000, config_ok=1),
+        p.OdriveInfo(req_seq=3, complete=1, fw_version_major=0, fw_version_minor=5,
+                     fw_version_revision=6, torque_constant=0.03063, current_lim=35.0,
+                     control_mode=1, input_mode=1, enable_watchdog=1, watchdog_timeout=0.1,
+                     enable_torque_mode_vel_limit=1, vel_limit=10.0, motor_max=1.0,
+                     motor_cap=1.0, min_vel_limit=10.0, min_watchdog_timeout=0.04,
+                     max_watchdog_timeout=0.5, reason=p.OdriveReason.OK),
         p.Identify(), p.GetParam(id=5), p.SetParam(id=5, value=-0.0), p.GetAllParams(),
         p.Start(), p.Stop(), p.Estop(), p.ClearFaults(), p.GetConfig(), p.Heartbeat(),
     ]

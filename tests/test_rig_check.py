@@ -53,10 +53,11 @@ def test_a_wrong_theta_offset_fails_with_the_value_to_add(tmp_path: Path, capsys
     assert "PASS  θ̇ sign" in out
 
 
-def test_an_armed_check_passes_in_closed_loop(tmp_path: Path, capsys) -> None:
-    # the rig twin's simulated ODrive enters closed loop, as the rig's must before a trial
+def test_an_armed_check_says_the_firmware_arms_only_for_a_trial(tmp_path: Path, capsys) -> None:
+    # the firmware owns the ODrive: closed loop only while a trial runs, idle otherwise
     code, out = _check(tmp_path, capsys, {}, "--armed")
-    assert "PASS  ODrive: answers, closed loop" in out
+    assert code == 1 and "FAIL  ODrive: answers, idle" in out
+    assert "the firmware arms the ODrive itself" in out
 
 
 def test_an_odrive_axis_error_fails_with_its_fix(tmp_path: Path, capsys) -> None:

@@ -284,8 +284,8 @@ def _odrive(run: Run, armed: bool) -> Finding:
     if armed:
         ok = state == P.MotorState.CLOSED_LOOP
         return Finding("ODrive", ok, f"answers, {name}" + ("" if ok else " (armed: expected "
-                       "closed loop)"), "" if ok else "enter closed loop: "
-                       "`odrv0.axis0.requested_state = AXIS_STATE_CLOSED_LOOP_CONTROL`")
+                       "closed loop)"), "" if ok else "the firmware arms the ODrive itself, "
+                       "only while a trial runs (Start): run the check without --armed")
     if state == P.MotorState.OTHER:
         return Finding("ODrive", False, "answers, but is neither idle nor in closed loop "
                        "(calibrating?)", "wait for the ODrive to finish, then run the check again")
