@@ -43,12 +43,14 @@ class Session:
         self.torque_ticks = 0
         self.asked_max = 0.0
         self.applied_max = 0.0
+        self.inputs: set[float] = set()  # every input_torque the ODrive held at a tick
 
     def tick(self, rx: bytes = b"") -> None:
         imu = (self.theta, self.omega) if self.k % 10 == 0 else None
         _, torque, _ = self.fw.tick(self.t_us, imu=imu, rx=rx)
         st = self.od.state()
         asked = st["input_torque"]
+        self.inputs.add(float(asked))
         if asked > 0.0 and st["armed"]:
             self.torque_ticks += 1
             self.asked_max = max(self.asked_max, asked)
@@ -151,13 +153,13 @@ def finding_damage() -> None:
     """Single-byte damages of one `c` line after a good one; then = 6d6c1be's format, now = ours.
 
     ran_other: the ODrive ran a torque that was neither the previous nor the
-    asked one; above_asked: one of larger magnitude than asked (and than the
-    previous); kept_old_zero: a damaged zero left the previous torque in
-    force (then: for a refresh period; now the zero goes out twice).
+    asked one (a decimal prefix: same sign, smaller); larger: one of larger
+    magnitude than both; zero_kept_old: a damaged stop (zero after 1 N*m) left
+    the old torque in force until the next refresh (now the zero goes out twice).
     """
     od = up.upstream_odrive()
     for tag, space, twice in (("then", False, False), ("now", True, True)):
-        ran_other = above = lines = 0
+        ran_other = larger = kept = lines = 0
         for prev, asked in (("0.1000", "0.3000"), ("0.5000", "0.3000"), ("1.0000", "0.0000")):
             for bad in _damages(_line(asked, space)):
                 od.rx(_line(prev, space).encode())
@@ -171,20 +173,20 @@ def finding_damage() -> None:
                 got = od.state()["input_torque"]
                 lines += 1
                 p_, a_ = np.float32(float(prev)), np.float32(float(asked))
-                if got not in (p_, a_):
-                    ran_other += 1
-                if abs(got) > max(abs(a_), abs(p_)) * (1 + 1e-7) or (
-                        abs(got) > abs(a_) * (1 + 1e-7) and asked == "0.0000"):
-                    above += 1
+                ran_other += int(got not in (p_, a_))
+                larger += int(abs(got) > max(abs(a_), abs(p_)))
+                kept += int(asked == "0.0000" and got != 0.0)
         print(f"damage_{tag}_lines: {lines} lines")
         print(f"damage_{tag}_ran_other_torque: {ran_other} lines")
-        print(f"damage_{tag}_above_asked_after_refresh_window: {above} lines")
+        print(f"damage_{tag}_larger_than_both: {larger} lines")
+        print(f"damage_{tag}_zero_kept_old_torque: {kept} lines")
 
 
 def session(swings: int) -> None:
     """Issue 22's session: boot after the ODrive, Start, swings, Stop, e-stop, motor failure, recovery."""
     s = Session(config={})  # the rig's config: motor_max 1 N*m, one-way cable
     s.run(1500)
+    s.fw.take_uart()
     statuses = [s.start(1)]
     t_end = s.t_us + int(swings * 2.2e6)
     crossings = 0
@@ -196,6 +198,10 @@ def session(swings: int) -> None:
             crossings += 1
         last_sign = sign
     print(f"session_swings: {crossings} swings")
+    sent = {float(np.float32(float(ln.split()[2]))) for ln in s.fw.take_uart().decode().splitlines()
+            if ln.startswith("c 0 ")}
+    print(f"session_torque_values_sent: {len(sent)} values")
+    print(f"session_torque_values_not_seen_at_odrive: {len(sent - s.inputs)} values")
     s.run(50, rx=P.encode_frame(P.Stop(), seq=2))
     idle_after_stop = s.od.state()["state"]
     statuses.append(s.start(3))

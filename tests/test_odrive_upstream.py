@@ -252,3 +252,29 @@ def test_session_start_stop_estop_motor_failure_recovery():
     assert ack.status == p.CommandStatus.OK and fw.mode == p.Mode.RUNNING
     t = _run(fw, 5, t)
     assert od.state()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL
+
+
+def test_twin_session_through_upstream_odrive_applies_what_it_commands(tmp_path):
+    """`legswing twin --target odrive`: Start with no manual step, every armed tick's applied
+    torque the commanded one (the cap known to the firmware), the run verified bit for bit."""
+    from legswing.host.twin.backends import OdriveSim, build_flags
+    from legswing.host.twin.twin import TwinOptions, TwinSetup, run_twin
+
+    ticks: list[tuple[float, float]] = []
+
+    class Recording(OdriveSim):
+        def _tick(self, rx: bytes) -> bytes:
+            tx = super()._tick(rx)
+            s = self.odrive.state()
+            if s["armed"]:
+                ticks.append((s["input_torque"], s["torque_setpoint"]))
+            return tx
+
+    def backend(setup: TwinSetup) -> Recording:
+        return Recording(setup, build_flags())
+
+    res = run_twin(TwinOptions(target="odrive", plant="rig", swings=3), tmp_path, backend=backend)
+    assert res.swings == 3 and res.verify_ok and res.fault is None, res.verify_text
+    assert res.dropped == 0 and res.damaged == 0
+    assert len(ticks) > 1000 and max(t for t, _ in ticks) > 0.1
+    assert all(asked == applied for asked, applied in ticks)  # no clamp cut a tick
