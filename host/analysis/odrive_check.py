@@ -98,19 +98,6 @@ def rows(info: Mapping[str, Any]) -> list[OdriveRow]:
     return [*out, cap_row]
 
 
-def table(rs: list[OdriveRow]) -> str:
-    """The rows as an aligned text table, a fix under each failing row."""
-    w_name = max(len(r.name) for r in rs)
-    w_value = max(len(r.value) for r in rs)
-    lines = []
-    for r in rs:
-        lines.append(f"{'ok ' if r.ok else 'BAD'}  {r.name:<{w_name}}  {r.value:<{w_value}}  "
-                     f"wanted {r.wanted}")
-        if not r.ok:
-            lines.append(f"{'':5}{'':<{w_name}}  fix: {r.fix}")
-    return "\n".join(lines)
-
-
 _REASONS: dict[int, str] = {
     P.OdriveReason.OK: "the ODrive's settings are good; the firmware can arm it",
     P.OdriveReason.READING: "the firmware is still reading the ODrive's settings (wait a second)",
@@ -143,6 +130,3 @@ def reason_line(code: int) -> str:
     """What the firmware's ``motor_reason`` code means, with its fix, in one line."""
     return _REASONS.get(int(code), f"unknown ODrive reason code {int(code)}: update legswing")
 
-
-def every_fix(rs: list[OdriveRow]) -> list[str]:
-    return [r.fix for r in rs if not r.ok]
