@@ -28,7 +28,6 @@ ALLOWED: dict[str, str] = {
     "firmware/.pio": "PlatformIO's build folder, made by `pio run`",
     "tests/golden/new": "written by the golden-trace regeneration",
     "tools/fibre-tools/": "upstream ODrive's source tree (the vendored tarball), not this repo's",
-    "bench/bench_odrive_poll.py": "a bench a lab note names as not written yet",
 }
 
 CODE_DIRS = ("host", "sim", "firmware", "bindings", "tools", "bench")
