@@ -307,7 +307,8 @@ def _core_command(port: str, msg: P.Message, timeout: float) -> P.Ack:
         raise CommandError(f"unexpected reply {_name(reply)} to {_name(msg)}")
     if reply.status != P.CommandStatus.OK:
         reason = P.CommandStatus(reply.status).name.lower()
-        hint = {"faulted": " (latched errors: run `legswing clear` first)",
+        hint = {"faulted": " (latched errors: run `legswing clear` first; or the ODrive "
+                           "cannot arm: `legswing check` names the setting)",
                 "invalid_params": " (the parameter set does not validate)",
                 "running": " (a trial is already running: stop the trial first, "
                            "`legswing stop --port PORT`)"}.get(reason, "")

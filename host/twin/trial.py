@@ -96,7 +96,8 @@ def _run_trial(opts: TwinOptions, out: Path, progress: TextIO | None, setup: Twi
                 why = (P.CommandStatus(reply.status).name.lower()
                        if isinstance(reply, P.Ack) else type(reply).__name__)
                 raise TwinError(f"the firmware refused Start: {why} (`legswing clear` clears "
-                                "latched errors; the parameter set must validate)")
+                                "latched errors; the parameter set must validate; the "
+                                "ODrive's settings must match: `legswing check` names them)")
             dev.release()
             limit = int(opts.swings * MAX_SIM_S_PER_SWING * 1000)
             start_tick = dev.tick_count
