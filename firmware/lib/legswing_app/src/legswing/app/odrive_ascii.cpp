@@ -60,7 +60,6 @@ bool parse_uint(const char* s, uint8_t n, uint32_t* out) {
   return true;
 }
 
-
 // The settings read at connect, in order: names after "r " ('.' first: after
 // "axis<N>"), and for each whether its reply is a whole number.
 struct SettingQuery {
@@ -81,6 +80,8 @@ const SettingQuery kSettingQueries[] = {
     {".controller.config.enable_torque_mode_vel_limit", true, true},
     {".controller.config.vel_limit", true, false},
 };
+static_assert(sizeof kSettingQueries / sizeof kSettingQueries[0] == OdriveAscii::kSettingCount,
+              "one query per OdriveAscii::Setting");
 
 // The text of a %f reply is rounded to 6 decimals: take that off, so that
 // the cap is never above the ODrive's own current_lim x torque_constant.
@@ -348,7 +349,9 @@ void OdriveAscii::handle_line() {
     return;
   }
   if (pending_query_ < kSettingCount) {
-    if (pending_query_ == read_) take_setting(value);
+    // A whole-number setting with a fraction is not taken: asked again.
+    const bool whole = value == static_cast<double>(static_cast<int64_t>(value));
+    if (pending_query_ == read_ && (whole || !kSettingQueries[read_].whole)) take_setting(value);
     return;
   }
   if (!(value >= 0.0 && value <= 4294967295.0) || value != static_cast<double>(static_cast<uint32_t>(value))) {
