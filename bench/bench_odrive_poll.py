@@ -12,7 +12,9 @@ directly: a new value every tick. Prints ``name: value unit`` lines:
 - command latency: from the tick that decides a torque to the first tick
   after which upstream's ``input_torque_`` holds it (1 ms resolution, an
   upper bound), over the torques upstream took; and the age of the torque
-  upstream holds, over every tick.
+  upstream holds, over every tick;
+- then a stop (zero torque and disarm, as at an e-stop): the ticks until
+  upstream applies no torque.
 
 Run: ``python bench/bench_odrive_poll.py [--seconds 10] [--tiny]``.
 """
@@ -33,6 +35,7 @@ from legswing.host.target.odrive_build import OdriveBuildError  # noqa: E402
 from legswing.host.twin import odrive_upstream as up  # noqa: E402
 
 CONNECT_TICKS = 3000
+STOP_TICKS = 1000
 STATUS_QUERIES = ("r axis0.error", "r axis0.current_state")  # not the settings read at connect
 SAW_STEPS = 4000  # distinct torques: 0.1000 .. 0.4999 N*m, under the rig's 1.07 N*m cap
 
@@ -73,6 +76,7 @@ def run(seconds: float) -> dict[str, float]:
                 latencies.append(k - decided[now])
                 held = now
             ages.append(k - decided[now])
+    zero_ms = stop_to_zero_ms(driver, odrive, t_us)
     gaps = np.diff(poll_ticks) if len(poll_ticks) > 1 else np.array([ticks])
     lat = np.array(latencies or [ticks])
     return {
@@ -84,9 +88,22 @@ def run(seconds: float) -> dict[str, float]:
         "latency_p99_ms": float(np.percentile(lat, 99)),
         "latency_max_ms": float(lat.max()),
         "held_torque_age_max_ms": float(max(ages or [ticks])),
+        "stop_to_zero_torque_ms": zero_ms,
         "missed_replies": float(driver.missed_replies),
         "driver_faulted": float(driver.faulted),
     }
+
+
+def stop_to_zero_ms(driver: object, odrive: object, t_us: int) -> float:
+    """From the tick that stops (zero torque, disarm: what App::tick does at an
+    e-stop) to the first tick after which upstream applies no torque, behind
+    the lines the changing torque left in the buffer."""
+    for k in range(1, STOP_TICKS + 1):
+        driver.tick(t_us, 0.0, False)  # type: ignore[attr-defined]
+        t_us += 1000
+        if odrive.state()["torque"] == 0.0:  # type: ignore[attr-defined]
+            return float(k)
+    return float("inf")
 
 
 UNITS = {"polls_per_s": "1/s", "torques_taken_per_s": "1/s", "missed_replies": "replies",
