@@ -1,9 +1,11 @@
 """The portable firmware loop (legswing::app::App) through its native binding.
 
-legswing._native.Firmware is the real App with simulated IMU, USB link, clock and
-a byte-level ODrive (bindings/firmware.cpp). These tests drive it tick by tick
-and read back only what a host would see: telemetry, replies and the torque
-the ODrive applies.
+legswing._native.Firmware is the real App with simulated IMU, USB link and
+clock (bindings/firmware.cpp), its OdriveAscii driver talking at the baud rate
+to upstream ODrive fw-v0.5.6 itself (host/twin/odrive_upstream.py), powered
+before the Teensy as on the rig; the tests of the host side alone run it with
+no motor driver. These tests drive it tick by tick and read back only what a
+host would see: telemetry, replies and the torque the ODrive applies.
 """
 
 from __future__ import annotations
@@ -14,13 +16,25 @@ from dataclasses import dataclass, field
 import pytest
 
 from legswing import _native
+from legswing.host.twin import odrive_upstream as up
 from legswing.host.wire import codec as p
 from legswing.sim.reference import core as ref
 from legswing.sim.reference.params import default_params, get_param
+from tests.odrive_upstream_fixture import require_upstream_odrive
 
 # A config whose motor can push both ways, so the test pendulum swings
 # under the paper's default (two-sided) torque limits.
 TWO_WAY = {"motor_min": -20.0, "motor_max": 20.0}
+CONNECT_TICKS = 1000  # the driver reads the drive's settings well within
+REPLY_TICKS = 1000  # a Start is answered once the drive is armed (closed loop confirmed)
+TORQUE_TICKS = 30
+
+
+def odrive_firmware(config: dict | None = None, **kw: object) -> _native.Firmware:
+    """The firmware on upstream's ODrive, powered first (its watchdog latched), with a
+    motor strong enough for TWO_WAY (STRONG_MOTOR_SETUP: the clamp is 25 N*m)."""
+    require_upstream_odrive()
+    return _native.Firmware(config or {}, odrive=up.powered_odrive(up.STRONG_MOTOR_SETUP), **kw)
 
 
 @dataclass
@@ -56,31 +70,72 @@ class Rig:
         for _ in range(n):
             self.tick(**kw)
 
+    def connect(self) -> None:
+        """Tick until the driver has read the drive's settings and could arm it (a Start
+        then clears the power-up latch and gets closed loop: no odrivetool step)."""
+        for _ in range(CONNECT_TICKS):
+            if self.fw.odrive()["driver_reason"] == p.OdriveReason.OK:
+                return
+            self.tick()
+        raise AssertionError(f"the driver never connected: {self.fw.odrive()}")
+
     def command(self, msg: p.Message) -> p.Message:
         """Send one command, tick until its reply arrives."""
         self.cmd_seq += 1
         seq = self.cmd_seq
         start = len(self.msgs)
         self.tick(rx=p.encode_frame(msg, seq=seq))
-        for _ in range(3):
+        for _ in range(REPLY_TICKS):
             for m in self.msgs[start:]:
                 if not isinstance(m, p.Telemetry) and getattr(m, "req_seq", None) == seq:
                     return m
             self.tick()
         raise AssertionError(f"no reply to {msg}")
 
+    def run_until_torque(self) -> None:
+        """Tick until upstream applies a torque: the line waits its turn in the Teensy's
+        191-byte Serial1 buffer (at most 17 ms at 115200 baud)."""
+        for _ in range(TORQUE_TICKS):
+            if self.torque != 0.0:
+                return
+            self.tick()
+        raise AssertionError("no torque reached the ODrive")
+
     def telemetry(self) -> list[p.Telemetry]:
         return [m for m in self.msgs if isinstance(m, p.Telemetry)]
 
 
-def make_rig(config: dict | None = None, settle: int = 120) -> Rig:
-    rig = Rig(_native.Firmware(config or {}))
-    rig.run(settle)  # the ODrive driver confirms closed loop within ~100 ms
+def make_rig(config: dict | None = None) -> Rig:
+    rig = Rig(odrive_firmware(config))
+    rig.connect()
     return rig
 
 
+def host_rig(config: dict | None = None) -> Rig:
+    """No motor driver: for what only the host side sees."""
+    return Rig(_native.Firmware(config or {}, odrive=None))
+
+
+def test_the_motor_side_is_chosen_explicitly():
+    # no hand-written ODrive to fall back on: upstream's, or no motor driver at all
+    with pytest.raises(TypeError):
+        _native.Firmware(TWO_WAY)
+    rig = host_rig()
+    rig.run(10)
+    assert rig.fw.odrive() is None and rig.fw.take_uart() == b""
+    assert rig.telemetry()[-1].motor_state == p.MotorState.SIMULATED
+    with pytest.raises(ValueError, match="needs an ODrive"):
+        rig.tick(motor_error=0x40)
+    rig = make_rig()  # upstream's own axis0: idle until a Start arms it
+    assert rig.fw.odrive()["state"] == up.AXIS_STATE_IDLE
+    assert rig.command(p.Start()).status == p.CommandStatus.OK
+    rig.run(5)
+    assert rig.telemetry()[-1].motor_state == p.MotorState.CLOSED_LOOP
+    assert rig.fw.odrive()["state"] == up.AXIS_STATE_CLOSED_LOOP_CONTROL
+
+
 def test_identify_reports_versions():
-    rig = make_rig()
+    rig = host_rig()
     r = rig.command(p.Identify())
     assert isinstance(r, p.Identity)
     assert r.protocol_version == p.PROTOCOL_VERSION
@@ -90,7 +145,7 @@ def test_identify_reports_versions():
 
 
 def test_telemetry_at_200hz_with_every_tick():
-    rig = make_rig(settle=0)
+    rig = host_rig()
     rig.run(1000)
     tel = rig.telemetry()
     # one frame per 5 ticks of the 1 kHz loop (schema ticks_per_frame)
@@ -103,7 +158,7 @@ def test_telemetry_at_200hz_with_every_tick():
 
 
 def test_set_param_validated_and_rejected_changes_nothing():
-    rig = make_rig()
+    rig = host_rig()
     lam = p.param_id("lambda_a")
     r = rig.command(p.SetParam(id=lam, value=0.2))
     assert (r.status, r.value) == (p.ParamStatus.OK, 0.2)
@@ -139,10 +194,10 @@ def test_params_busy_while_running_and_variant_choice():
 
 
 def test_start_refused_until_odrive_confirms_closed_loop():
-    rig = Rig(_native.Firmware(TWO_WAY))
+    rig = Rig(odrive_firmware(TWO_WAY))
     r = rig.command(p.Start())  # first tick: no ODrive status reply yet
     assert r.status == p.CommandStatus.FAULTED and rig.fw.mode == p.Mode.IDLE
-    rig.run(120)
+    rig.connect()
     assert rig.command(p.Start()).status == p.CommandStatus.OK
 
 
@@ -186,13 +241,15 @@ def test_odrive_sent_on_change_plus_keepalive_not_every_tick():
     lines = rig.fw.take_uart().decode().splitlines()
     torque_lines = [ln for ln in lines if ln.startswith("c 0 ")]
     assert len(torque_lines) == 50
-    assert set(torque_lines) == {"c 0 0.0000*77"}  # XOR checksum of "c 0 0.0000" = 77
-    assert len([ln for ln in lines if ln.startswith("r axis0.")]) == 40  # 25 ms poll
+    assert set(torque_lines) == {"c 0 0.0000 *109"}  # XOR checksum of "c 0 0.0000 " = 109
+    polls = [ln for ln in lines if ln.startswith(("r axis0.error", "r axis0.current_state"))]
+    assert len(polls) in (40, 41)  # 25 ms poll (41: the 1000 ticks began on a poll)
     # a pulse: one command when it starts, one when it ends, refresh in between
-    rig.command(p.Start())
+    rig.command(p.Start())  # answered once the drive is armed: zero torque until then
     rig.run(200)
     sent = rig.fw.take_uart().decode().splitlines()
     values = [ln.split()[2].split("*")[0] for ln in sent if ln.startswith("c 0 ")]
+    values = values[next(i for i, v in enumerate(values) if v != "0.0000"):]
     # 31.888 / 7 = 4.5554 (4 decimals) for t_s = 0.1 s, then 0: on change + 20 ms refresh
     first_zero = values.index("0.0000")
     assert set(values[:first_zero]) == {"4.5554"} and set(values[first_zero:]) == {"0.0000"}
@@ -202,8 +259,7 @@ def test_odrive_sent_on_change_plus_keepalive_not_every_tick():
 def test_estop_latched_until_clear():
     rig = make_rig(TWO_WAY)
     rig.command(p.Start())
-    rig.run(3)
-    assert rig.torque != 0.0
+    rig.run_until_torque()
     assert rig.command(p.Estop()).status == 0
     rig.run(5)  # the UART needs ~2 ms to carry the zero command
     assert rig.torque == 0.0 and rig.fw.errors & p.ErrorBit.ESTOP
@@ -217,8 +273,7 @@ def test_estop_latched_until_clear():
 def test_stale_imu_zero_torque_and_latched():
     rig = make_rig(TWO_WAY)
     rig.command(p.Start())
-    rig.run(3)
-    assert rig.torque != 0.0
+    rig.run_until_torque()
     rig.run(60, imu=None)  # stale_timeout 0.05 s (params.hpp default)
     assert rig.fw.errors & p.ErrorBit.SENSOR_STALE and rig.torque == 0.0
     rig.run(20)
@@ -234,7 +289,8 @@ def test_imu_bus_error_and_motor_error_fault():
     assert rig.fw.errors & p.ErrorBit.IMU_BUS and rig.torque == 0.0
     assert rig.telemetry()[-1].imu_errors == 1
     rig.command(p.ClearFaults())
-    rig.run(10, motor_error=0x40)  # any ODrive axis error word
+    assert rig.command(p.Start()).status == p.CommandStatus.OK  # armed again
+    rig.run(10, motor_error=0x40)  # a motor failure of the armed drive (motor.error bits)
     rig.run(60, motor_error=0x40)  # seen at the next 50 ms error poll
     assert rig.fw.errors & p.ErrorBit.MOTOR
     assert rig.telemetry()[-1].app_flags & p.AppFlag.MOTOR_FAULT
@@ -247,7 +303,7 @@ def test_odrive_watchdog_fed_by_the_refresh():
 
 
 def test_overruns_and_loop_time():
-    rig = make_rig(settle=0)
+    rig = host_rig()
     rig.run(10, work_us=300)
     rig.tick(work_us=1500)  # a tick longer than the 1 ms period
     rig.tick(missed=2)  # two timer periods without a tick
@@ -258,7 +314,7 @@ def test_overruns_and_loop_time():
 
 
 def test_nack_unknown_type_bad_length_bad_version_change_nothing():
-    rig = make_rig()
+    rig = host_rig()
     before = (rig.fw.params(), rig.fw.mode, rig.fw.errors)
     r = rig.command(p.Ack(req_seq=1))  # a reply type sent to the device
     assert isinstance(r, p.Nack) and r.reason == p.NackReason.UNKNOWN_TYPE
@@ -281,7 +337,7 @@ def test_nack_unknown_type_bad_length_bad_version_change_nothing():
 
 
 def test_one_command_per_tick_none_lost():
-    rig = make_rig()
+    rig = host_rig()
     frames = b"".join(p.encode_frame(p.GetParam(id=i), seq=100 + i) for i in range(20))
     rig.tick(rx=frames)
     rig.run(25)
@@ -345,8 +401,7 @@ def _bits(x: float | int) -> int | str:
 
 @pytest.mark.parametrize("variant", ["1Mo-1Me-1Ad", "2Mo-2Me-1Ad", "2Mo-2Me-2Ad"])
 def test_log_replays_through_the_reference_exactly(variant):
-    rig = Rig(_native.Firmware(TWO_WAY))
-    rig.run(150)
+    rig = make_rig(TWO_WAY)
     assert rig.command(p.set_variant(variant)).status == 0
     assert rig.command(p.SetParam(id=p.param_id("alpha_theta"), value=0.5)).status == 0
     assert rig.command(p.Start()).status == 0
