@@ -17,7 +17,6 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -571,8 +570,3 @@ def cmdline(pid: int) -> str:
 
 def which(tool: str) -> bool:
     return shutil.which(tool) is not None
-
-
-def debug(msg: str) -> None:
-    if os.environ.get("ATTACK_DEBUG"):
-        print(f"  debug: {msg}", file=sys.stderr, flush=True)

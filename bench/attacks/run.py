@@ -11,8 +11,7 @@ with the recording logger dead, a fresh 1.5 s `log` reads it). Every wait is
 bounded: a hang is reported FAILED (hang, timeout N s). Another uid runs the
 tree's venv (or, if that sits under /root, the system Python 3 of the same minor
 version over the venv's site-packages). ATTACK_REPLAY_IMPL=python makes 25.7
-replay through the Python reference instead of the native core; ATTACK_DEBUG=1
-prints set-up details.
+replay through the Python reference instead of the native core.
 
 Issue 25 (an e-stop is never lost), HELD means:
   25.1   8 clients fill the relay's cap, a 9th goes on probation, the 8 leave, the 9th
