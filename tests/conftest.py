@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import struct
 from collections import Counter
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -24,6 +25,45 @@ def need_root() -> None:
         if IN_CI:
             pytest.fail("these tests act as another user and need root (CI runs as root)")
         pytest.skip("needs root to act as another user")
+
+
+def become_nobody() -> None:
+    """In a forked child of root: drop root's groups, then take NOBODY's gid and uid."""
+    os.setgroups([])
+    os.setgid(NOBODY)  # before setuid: changing the gid needs root
+    os.setuid(NOBODY)
+
+
+def fork_as_nobody(fn: Callable[[], bytes]) -> tuple[int, int]:
+    """Run ``fn`` in a forked child that became NOBODY: (its pid, the read end of its answer).
+
+    The answer is what ``fn`` returned, or ``error <exception>``; the child
+    never returns into pytest. The caller reads the answer and reaps the pid.
+    """
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        out = b"error"
+        try:
+            os.close(r)
+            become_nobody()
+            out = fn()
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent
+            out = f"error {exc!r}".encode()
+        finally:
+            os.write(w, out)
+            os._exit(0)
+    os.close(w)
+    return pid, r
+
+
+def run_as_nobody(fn: Callable[[], bytes]) -> bytes:
+    """:func:`fork_as_nobody`, then its whole answer, once the child has ended."""
+    pid, r = fork_as_nobody(fn)
+    with os.fdopen(r, "rb") as f:
+        answer = f.read()
+    os.waitpid(pid, 0)
+    return answer
 
 
 def bits(x: float) -> int:

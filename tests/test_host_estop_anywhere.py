@@ -31,7 +31,7 @@ import pytest
 from legswing.host.device import commands as K
 from legswing.host.device import relay
 from legswing.host.wire import codec as P
-from tests.conftest import NOBODY, need_root
+from tests.conftest import become_nobody, need_root, run_as_nobody
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -71,9 +71,7 @@ def _cli_as_nobody(args: list[str], timeout: float) -> subprocess.CompletedProce
             sys.stdout = open(out.fileno(), "w", closefd=False)  # noqa: SIM115
             sys.stderr = open(err.fileno(), "w", closefd=False)  # noqa: SIM115
             os.environ.pop("XDG_RUNTIME_DIR", None)
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
+            become_nobody()
             code = cli_main.main(args)
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 98
@@ -226,32 +224,17 @@ def test_other_commands_from_another_account_stay_refused(recorded: Served) -> N
 
 def _as_nobody_send(path: Path, frame: bytes) -> bytes:
     """Connect to ``path`` as nobody, send ``frame``, return all it answered until it closed."""
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns into pytest
-        out = b"error"
-        try:
-            os.close(r)
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
-            s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-            s.settimeout(5.0)
-            s.connect(str(path))
-            s.sendall(frame)
-            out = b""
-            while data := s.recv(4096):
-                out += data
-        except BaseException as exc:  # noqa: BLE001 - reported to the parent
-            out = f"error {exc!r}".encode()
-        finally:
-            os.write(w, out)
-            os._exit(0)
-    os.close(w)
-    with os.fdopen(r, "rb") as f:
-        result = f.read()
-    os.waitpid(pid, 0)
-    return result
+    def send() -> bytes:
+        s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        s.settimeout(5.0)
+        s.connect(str(path))
+        s.sendall(frame)
+        out = b""
+        while data := s.recv(4096):
+            out += data
+        return out
+
+    return run_as_nobody(send)
 
 
 def test_a_planted_estop_socket_is_never_used(recorded: Served) -> None:
@@ -264,9 +247,7 @@ def test_a_planted_estop_socket_is_never_used(recorded: Served) -> None:
     if pid == 0:  # the squatter: answers every connection with a fake Ack
         try:
             os.close(ready_r)
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
+            become_nobody()
             listening = []
             for path in fakes:
                 s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)

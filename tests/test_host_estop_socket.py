@@ -18,7 +18,7 @@ from collections.abc import Callable
 from legswing.host.device import estop_socket as E
 from legswing.host.device.locate import Holder
 from legswing.host.wire import codec as P
-from tests.conftest import NOBODY, need_root
+from tests.conftest import NOBODY, fork_as_nobody, need_root
 
 
 class _Port:
@@ -35,27 +35,6 @@ class _Port:
     def write(self, data: bytes, *, urgent: bool = False) -> bool:
         self.writes.append((data, urgent))
         return self.up
-
-
-def _as_nobody(fn: Callable[[], bytes]) -> tuple[int, int]:
-    """Start ``fn`` in a child that became nobody; (pid, read end of its answer)."""
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns into pytest
-        out = b"error"
-        try:
-            os.close(r)
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
-            out = fn()
-        except BaseException as exc:  # noqa: BLE001 - reported to the parent
-            out = f"error {exc!r}".encode()
-        finally:
-            os.write(w, out)
-            os._exit(0)
-    os.close(w)
-    return pid, r
 
 
 def _serve_until(door: E.EstopSocket, port: _Port, done: Callable[[], bool],
@@ -148,7 +127,7 @@ def test_one_account_cannot_crowd_out_anothers_estop() -> None:
             c.sendall(P.encode_frame(P.Estop(), seq=77))
             return c.recv(4096)
 
-        pid, answer = _as_nobody(estop)
+        pid, answer = fork_as_nobody(estop)
         try:
             _serve_until(door, port, lambda: bool(port.writes))
             door.reply(P.Ack(req_seq=77, req_type=P.Estop.TYPE))

@@ -15,14 +15,14 @@ import socket
 import stat
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from legswing.host.device import locate, relay
 from legswing.host.wire import codec as P
-from tests.conftest import NOBODY, need_root
+from tests.conftest import NOBODY, become_nobody, need_root, run_as_nobody
 
 
 @pytest.fixture
@@ -34,30 +34,6 @@ def private_base(monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
     monkeypatch.setattr(locate, "RELAY_BASE", base)
     yield base
     shutil.rmtree(base, ignore_errors=True)
-
-
-def _as_nobody(fn: Callable[[], str]) -> str:
-    """Run ``fn`` in a forked child that became uid/gid 65534; its result string."""
-    r, w = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns into pytest
-        out = "error"
-        try:
-            os.close(r)
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
-            out = fn()
-        except BaseException as exc:  # noqa: BLE001 - reported to the parent
-            out = f"error {exc!r}"
-        finally:
-            os.write(w, out.encode())
-            os._exit(0)
-    os.close(w)
-    with os.fdopen(r) as f:
-        result = f.read()
-    os.waitpid(pid, 0)
-    return result
 
 
 def test_socket_is_0600_in_a_0700_directory_whatever_the_umask(private_base: Path) -> None:
@@ -126,23 +102,23 @@ def test_another_user_cannot_reach_or_talk_to_the_relay(private_base: Path) -> N
     server = relay.RelayServer("/dev/ttyFAKE0")
     frame = P.encode_frame(P.Start(), seq=5)
 
-    def send() -> str:
+    def send() -> bytes:
         c = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         try:
             c.connect(str(server.path))
             c.sendall(frame)
             time.sleep(0.2)
-            return "sent"
+            return b"sent"
         except OSError as exc:
-            return f"refused {exc.errno}"
+            return f"refused {exc.errno}".encode()
     try:
-        r = _as_nobody(send)
-        assert r.startswith("refused"), r  # the 0700 directory
+        r = run_as_nobody(send)
+        assert r.startswith(b"refused"), r  # the 0700 directory
         # even with the directory opened up by mistake, the peer's uid is checked
         os.chmod(server.path.parent, 0o777)
         os.chmod(server.path, 0o666)
-        r = _as_nobody(send)
-        assert r == "sent", r
+        r = run_as_nobody(send)
+        assert r == b"sent", r
         frames: list[bytes] = []
         for _ in range(20):
             frames += server.poll()
@@ -164,8 +140,7 @@ def test_a_client_never_talks_to_a_socket_served_by_another_user(
     if pid == 0:  # a fake logger of another user
         try:
             os.close(ready_r)
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
+            become_nobody()
             s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
             s.bind(str(path))
             s.listen(1)

@@ -21,7 +21,7 @@ import pytest
 
 from legswing.host.record.recorder import Recorder
 from legswing.host.run.folder import create_run_dir, write_json_atomic
-from tests.conftest import NOBODY
+from tests.conftest import become_nobody
 
 
 @contextlib.contextmanager
@@ -43,9 +43,7 @@ def as_other_user(action: Callable[[], None]) -> bool:
     if pid == 0:  # the child: never returns into pytest
         code = 1
         try:
-            os.setgroups([])
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
+            become_nobody()
             action()
             code = 0
         except BaseException:

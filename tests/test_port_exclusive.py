@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from legswing.host.device.port import Link, PortError
-from tests.conftest import IN_CI, NOBODY
+from tests.conftest import IN_CI, become_nobody
 
 
 def _open_as_nobody(path: str) -> int:
@@ -25,8 +25,7 @@ def _open_as_nobody(path: str) -> int:
     if pid == 0:  # the child: drop root, try, report through the exit status
         code = 0
         try:
-            os.setgid(NOBODY)
-            os.setuid(NOBODY)
+            become_nobody()
             os.close(os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK))
         except OSError as exc:
             code = exc.errno or 255
@@ -75,8 +74,7 @@ def test_a_second_logger_is_told_who_holds_the_port() -> None:
             pid = os.fork()
             if pid == 0:  # as another user, the way a second `legswing log` opens it
                 os.close(r)
-                os.setgid(NOBODY)
-                os.setuid(NOBODY)
+                become_nobody()
                 try:
                     Link(path).open()
                     os.write(w, b"opened")
