@@ -1,11 +1,16 @@
-"""Shared test helpers: the bit comparison, a count of compared ticks, and acting as another user."""
+"""Shared test helpers: the bit comparison, a count of compared ticks, acting as another
+user, and loading a script of tools/."""
 
 from __future__ import annotations
 
+import importlib
 import os
 import struct
+import sys
 from collections import Counter
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
@@ -25,6 +30,31 @@ def need_root() -> None:
         if IN_CI:
             pytest.fail("these tests act as another user and need root (CI runs as root)")
         pytest.skip("needs root to act as another user")
+
+
+TOOLS = Path(__file__).resolve().parent.parent / "tools"
+
+
+def require_pio() -> None:
+    """PlatformIO and the vendor tarball: a failure under CI (.ci/run installs them), else a skip."""
+    from legswing.host.target import pio as pio_build
+
+    try:
+        pio_build.pio_executable()
+        pio_build.tarball()
+    except pio_build.PioError as exc:
+        if IN_CI:
+            pytest.fail(f"{exc} (.ci/run installs it)")
+        pytest.skip(str(exc))
+
+
+def load_tool(name: str) -> ModuleType:
+    """The script tools/NAME.py as a module (tools/ is not a package): its sibling imports work."""
+    sys.path.insert(0, str(TOOLS))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(TOOLS))
 
 
 def become_nobody() -> None:

@@ -3,7 +3,6 @@ examples/rig_params.json is what ``legswing twin --plant rig`` runs (issue 24, i
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import signal
 import subprocess
@@ -19,21 +18,14 @@ from legswing.host.params_file import load_params
 from legswing.host.twin.serve import serve
 from legswing.host.twin.twin import TwinOptions, build_setup
 from legswing.sim.reference.params import params_from_mapping
+from tests.conftest import load_tool
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "rig_params.json"
 
 
-def _generator():  # tools/ is not a package: load the generator by its path
-    spec = importlib.util.spec_from_file_location("gen_rig_params", ROOT / "tools" / "gen_rig_params.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_rig_example_is_what_the_rig_twin_runs() -> None:
-    assert EXAMPLE.read_text() == _generator().rig_twin_text(), \
+    assert EXAMPLE.read_text() == load_tool("gen_rig_params").rig_twin_text(), \
         "examples/rig_params.json is stale: run `python tools/gen_rig_params.py`"
     assert load_params(EXAMPLE) == build_setup(TwinOptions(plant="rig")).params
 

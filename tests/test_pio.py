@@ -15,24 +15,14 @@ import pytest
 
 from legswing.host.target import pio as pio_build
 from legswing.host.target.pio_config import flags
-from tests.conftest import IN_CI
+from tests.conftest import require_pio
 
 INI = pio_build.ROOT / "platformio.ini"
 
 
-def _require() -> None:
-    try:
-        pio_build.pio_executable()
-        pio_build.tarball()
-    except pio_build.PioError as exc:
-        if IN_CI:
-            pytest.fail(f"{exc} (.ci/run installs it)")
-        pytest.skip(str(exc))
-
-
 @pytest.fixture(scope="module")
 def teensy_build(tmp_path_factory) -> tuple[pio_build.PioResult, Path]:
-    _require()
+    require_pio()
     build = tmp_path_factory.mktemp("pio-build")
     return pio_build.run_pio(["run", "-v"], build), build  # bare `pio run`: default_envs
 
@@ -91,7 +81,7 @@ def test_identity_reports_the_flags_the_build_used(teensy_build) -> None:
 
 
 def test_native_unity_tests_pass(tmp_path) -> None:
-    _require()
+    require_pio()
     result = pio_build.run_pio(["test", "-e", "native"], tmp_path)
     assert result.returncode == 0, result.output[-4000:]
     for suite in ("test_app", "test_proto", "test_fuzz"):

@@ -16,18 +16,12 @@ import pytest
 
 from legswing.host.target import pio as pio_build
 from legswing.host.target.build import TOOL_PREFIX
-from tests.conftest import IN_CI
+from tests.conftest import require_pio
 
 
 @pytest.fixture(scope="module")
 def sih_build(tmp_path_factory) -> tuple[pio_build.PioResult, Path]:
-    try:
-        pio_build.pio_executable()
-        pio_build.tarball()
-    except pio_build.PioError as exc:
-        if IN_CI:
-            pytest.fail(f"{exc} (.ci/run installs it)")
-        pytest.skip(str(exc))
+    require_pio()
     build = tmp_path_factory.mktemp("pio-sih")
     return pio_build.run_pio(["run", "-e", "teensy41_sih"], build), build
 

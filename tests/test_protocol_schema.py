@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from legswing import _native
 from legswing.host.wire import codec as p
+from tests.conftest import load_tool
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,13 +31,7 @@ def test_param_ids_match_the_core_table():
 
 
 def _tools():
-    sys.path.insert(0, str(ROOT / "tools"))
-    try:
-        import gen_protocol
-        import params_table
-    finally:
-        sys.path.pop(0)
-    return gen_protocol, params_table
+    return load_tool("gen_protocol"), load_tool("params_table")
 
 
 def test_the_parameter_table_has_one_source():

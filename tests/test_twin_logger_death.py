@@ -12,7 +12,7 @@ import os
 import signal
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -23,19 +23,27 @@ from tests.twin_process import Twin
 LONG = ["--swings", "300"]  # far more than the test waits for (about 120 MB of disk)
 
 
-def test_a_killed_logger_ends_the_twin(tmp_path: Path) -> None:
-    twin = Twin([*LONG, "--out", str(tmp_path)])
+def _twin_ended_by(args: list[str], harm: Callable[[Twin], None]) -> tuple[str, str]:
+    """The twin harmed by ``harm`` at its fifth swing: (its stderr, its last line).
+
+    Whatever the harm, the twin ends with exit 2 and no traceback."""
+    twin = Twin(args)
     try:
         twin.wait_for("swing 5/")
-        os.kill(twin.logger_pid(), signal.SIGKILL)
+        harm(twin)
         rc = twin.finish(timeout=30)
     finally:
         twin.kill_all()
     err = twin.err.decode()
     assert rc == 2, err
-    last = err.strip().splitlines()[-1]
-    assert last.startswith("legswing twin: the logger (legswing log) was killed by SIGKILL"), err
     assert "Traceback" not in err
+    return err, err.strip().splitlines()[-1]
+
+
+def test_a_killed_logger_ends_the_twin(tmp_path: Path) -> None:
+    err, last = _twin_ended_by([*LONG, "--out", str(tmp_path)],
+                               lambda twin: os.kill(twin.logger_pid(), signal.SIGKILL))
+    assert last.startswith("legswing twin: the logger (legswing log) was killed by SIGKILL"), err
     assert str(tmp_path) in last  # where what reached the disk is
     # and that run, cut by the crash, verifies as far as it reached the disk
     [run] = tmp_path.glob("run-*")
@@ -73,19 +81,11 @@ def _fill(disk: Path) -> None:
 
 
 def test_a_disk_that_fills_during_the_run_ends_the_twin(small_disk: Path) -> None:
-    twin = Twin(["--swings", "30", "--out", str(small_disk)])  # ~12 MB: passes the check
-    try:
-        twin.wait_for("swing 5/")
-        _fill(small_disk)
-        rc = twin.finish(timeout=30)
-    finally:
-        twin.kill_all()
-    err = twin.err.decode()
-    assert rc == 2, err
-    last = err.strip().splitlines()[-1]
+    # ~12 MB: passes the check
+    err, last = _twin_ended_by(["--swings", "30", "--out", str(small_disk)],
+                               lambda twin: _fill(small_disk))
     assert last.startswith("legswing twin: the logger (legswing log) exited with status 2"), err
     assert "No space left on device" in last
-    assert "Traceback" not in err
 
 
 def test_a_full_disk_at_the_start_is_named(small_disk: Path) -> None:

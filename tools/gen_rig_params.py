@@ -13,6 +13,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from generated_file import write_or_check  # tools/
+
 from legswing.host.params_file import params_text
 from legswing.host.twin.twin import TwinOptions, build_setup
 from legswing.sim.reference.params import params_to_mapping
@@ -26,14 +28,7 @@ def rig_twin_text() -> str:
 
 
 def main(argv: list[str]) -> int:
-    text = rig_twin_text()
-    if "--check" in argv:
-        same = EXAMPLE.exists() and EXAMPLE.read_text() == text
-        print(f"{EXAMPLE}: {'up to date' if same else 'differs: run tools/gen_rig_params.py'}")
-        return 0 if same else 1
-    EXAMPLE.write_text(text)
-    print(f"wrote {EXAMPLE}")
-    return 0
+    return write_or_check(EXAMPLE, rig_twin_text(), argv, "tools/gen_rig_params.py")
 
 
 if __name__ == "__main__":

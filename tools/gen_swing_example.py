@@ -14,6 +14,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from generated_file import write_or_check  # tools/
+
 from legswing.host.run.read import read_run
 from legswing.host.twin.twin import TwinOptions, run_twin
 from legswing.host.wire import codec as P
@@ -37,14 +39,7 @@ def twin_stream() -> str:
 
 
 def main(argv: list[str]) -> int:
-    text = twin_stream()
-    if "--check" in argv:
-        same = EXAMPLE.read_text() == text
-        print(f"{EXAMPLE}: {'up to date' if same else 'differs: run tools/gen_swing_example.py'}")
-        return 0 if same else 1
-    EXAMPLE.write_text(text)
-    print(f"wrote {EXAMPLE}")
-    return 0
+    return write_or_check(EXAMPLE, twin_stream(), argv, "tools/gen_swing_example.py")
 
 
 if __name__ == "__main__":

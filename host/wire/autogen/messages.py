@@ -12,6 +12,9 @@ from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag
 from typing import ClassVar
 
+from legswing.host.wire.layout import (  # the one codec; the classes below are its tables
+    DecodeError, Nested, Payload, ScalarList, Scalars, Segment, Text,
+)
 from legswing.sim.reference.autogen.codes import ParamStatus, CommandStatus, Mode, ErrorBit, Variant  # the core's codes: one source
 
 PROTOCOL_VERSION = 4
@@ -97,10 +100,6 @@ PARAM_NAMES: tuple[str, ...] = tuple(name for name, _ in PARAMS)
 PARAM_IDS: dict[str, int] = {name: i for i, name in enumerate(PARAM_NAMES)}
 
 
-class DecodeError(ValueError):
-    """A payload does not match its message layout."""
-
-
 class UnknownTypeError(DecodeError):
     """No message has this type id."""
 
@@ -167,76 +166,42 @@ class AppFlag(IntFlag):
     MOTOR_FAULT = 2
     IMU_FAULT = 4
 
-_S_TickRecord_0 = struct.Struct('<IddBI')
-_S_AppliedCommand_0 = struct.Struct('<BBHdB')
-_S_Decision_0 = struct.Struct('<BbddBBddd3d3d3d')
-_S_Telemetry_3 = struct.Struct('<dd3d3d3dddBIBBdIIIIIIIIII')
-_S_Identity_0 = struct.Struct('<I')
-_S_Identity_3 = struct.Struct('<BHBI')
-_S_ParamValue_0 = struct.Struct('<IHdB')
-_S_ParamAll_0 = struct.Struct('<I')
-_S_Ack_0 = struct.Struct('<IBB')
-_S_Nack_0 = struct.Struct('<IBB')
-_S_Config_0 = struct.Struct('<IBbdBbdbddIB')
-_S_GetParam_0 = struct.Struct('<H')
-_S_SetParam_0 = struct.Struct('<Hd')
-_U8 = struct.Struct('<B')
-
 
 @dataclass(slots=True)
-class TickRecord:
+class TickRecord(Payload):
     """one 1 kHz tick: exactly the core Input of that tick."""
 
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<IddBI', ('t_us', 'theta', 'omega', 'fresh', 'hw_faults')),
+    )
     t_us: int = 0  # tick timestamp passed to core_step (us)
     theta: float = 0.0  # Input.theta (axis, sign, offset applied; the last sample again on a repeat) (rad)
     omega: float = 0.0  # Input.omega (rad/s)
     fresh: int = 0  # Input.fresh: 1 = new IMU sample, 0 = repeat
     hw_faults: int = 0  # Input.hw_faults (ErrorBit)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_TickRecord_0.pack(self.t_us, self.theta, self.omega, self.fresh, self.hw_faults)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[TickRecord, int]:
-        v0 = _S_TickRecord_0.unpack_from(buf, pos)
-        pos += 25
-        t_us = v0[0]
-        theta = v0[1]
-        omega = v0[2]
-        fresh = v0[3]
-        hw_faults = v0[4]
-        return cls(t_us, theta, omega, fresh, hw_faults), pos
-
 
 @dataclass(slots=True)
-class AppliedCommand:
+class AppliedCommand(Payload):
     """a core command applied just before tick `tick` of the frame."""
 
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<BBHdB', ('tick', 'op', 'param_id', 'value', 'status')),
+    )
     tick: int = 0  # index 0..ticks_per_frame-1 of the tick it precedes
     op: int = 0  # what was applied (Op)
     param_id: int = 0  # set_param: parameter id, else 0
     value: float = 0.0  # set_param: the value asked for, else 0
     status: int = 0  # ParamStatus (set_param), CommandStatus (start), 0 otherwise; replay applies the op only if 0
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_AppliedCommand_0.pack(self.tick, self.op, self.param_id, self.value, self.status)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[AppliedCommand, int]:
-        v0 = _S_AppliedCommand_0.unpack_from(buf, pos)
-        pos += 13
-        tick = v0[0]
-        op = v0[1]
-        param_id = v0[2]
-        value = v0[3]
-        status = v0[4]
-        return cls(tick, op, param_id, value, status), pos
-
 
 @dataclass(slots=True)
-class Decision:
+class Decision(Payload):
     """the core Output of a tick with an event, a new pulse or an adaptation."""
 
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<BbddBBddd3d3d3d', ('tick', 'event', 'event_lag', 'z', 'acted', 'adapted', 'pred_error', 'u_cmd', 'u_applied', 'a', 'b', 'c')),
+    )
     tick: int = 0  # index 0..ticks_per_frame-1 within the frame
     event: int = 0  # 0, +1 rising, -1 falling crossing
     event_lag: float = 0.0  # crossing to detection (s)
@@ -250,40 +215,19 @@ class Decision:
     b: list[float] = field(default_factory=lambda: [0.0 for _ in range(3)])  # b-hat (z/(N*m))
     c: list[float] = field(default_factory=lambda: [0.0 for _ in range(3)])  # c-hat (z)
 
-    def _encode(self, out: bytearray) -> None:
-        if len(self.a) != 3:
-            raise ValueError('Decision.a: need 3 values')
-        if len(self.b) != 3:
-            raise ValueError('Decision.b: need 3 values')
-        if len(self.c) != 3:
-            raise ValueError('Decision.c: need 3 values')
-        out += _S_Decision_0.pack(self.tick, self.event, self.event_lag, self.z, self.acted, self.adapted, self.pred_error, self.u_cmd, self.u_applied, *self.a, *self.b, *self.c)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Decision, int]:
-        v0 = _S_Decision_0.unpack_from(buf, pos)
-        pos += 116
-        tick = v0[0]
-        event = v0[1]
-        event_lag = v0[2]
-        z = v0[3]
-        acted = v0[4]
-        adapted = v0[5]
-        pred_error = v0[6]
-        u_cmd = v0[7]
-        u_applied = v0[8]
-        a = list(v0[9:12])
-        b = list(v0[12:15])
-        c = list(v0[15:18])
-        return cls(tick, event, event_lag, z, acted, adapted, pred_error, u_cmd, u_applied, a, b, c), pos
-
 
 @dataclass(slots=True)
-class Telemetry:
+class Telemetry(Payload):
     """every ticks_per_frame ticks; header t_us = t_us of the last tick."""
 
     TYPE: ClassVar[int] = 0x01
     STREAM: ClassVar[int] = 0
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Nested('ticks', TickRecord, count=5),
+        Nested('cmds', AppliedCommand, maximum=5),
+        Nested('decisions', Decision, maximum=5),
+        Scalars('<dd3d3d3dddBIBBdIIIIIIIIII', ('theta_f', 'omega_f', 'a', 'b', 'c', 'u_cmd', 'u_applied', 'mode', 'errors', 'app_flags', 'motor_state', 'motor_torque', 'motor_cmds', 'loop_max_us', 'loop_max_total_us', 'overruns', 'imu_samples', 'imu_errors', 'rx_frames', 'rx_errors', 'tx_dropped', 'rx_dropped')),
+    )
     ticks: list[TickRecord] = field(default_factory=lambda: [TickRecord() for _ in range(5)])  # the frame's ticks, oldest first
     cmds: list[AppliedCommand] = field(default_factory=list)  # core commands applied within the frame (at most one per tick: an e-stop, else one queued command)
     decisions: list[Decision] = field(default_factory=list)  # every tick with event != 0, acted or adapted
@@ -312,84 +256,21 @@ class Telemetry:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        if len(self.ticks) != 5:
-            raise ValueError('Telemetry.ticks: need 5 items')
-        for ticks_item in self.ticks:
-            ticks_item._encode(out)
-        if len(self.cmds) > 5:
-            raise ValueError('Telemetry.cmds: over 5 items')
-        out += _U8.pack(len(self.cmds))
-        for cmds_item in self.cmds:
-            cmds_item._encode(out)
-        if len(self.decisions) > 5:
-            raise ValueError('Telemetry.decisions: over 5 items')
-        out += _U8.pack(len(self.decisions))
-        for decisions_item in self.decisions:
-            decisions_item._encode(out)
-        if len(self.a) != 3:
-            raise ValueError('Telemetry.a: need 3 values')
-        if len(self.b) != 3:
-            raise ValueError('Telemetry.b: need 3 values')
-        if len(self.c) != 3:
-            raise ValueError('Telemetry.c: need 3 values')
-        out += _S_Telemetry_3.pack(self.theta_f, self.omega_f, *self.a, *self.b, *self.c, self.u_cmd, self.u_applied, self.mode, self.errors, self.app_flags, self.motor_state, self.motor_torque, self.motor_cmds, self.loop_max_us, self.loop_max_total_us, self.overruns, self.imu_samples, self.imu_errors, self.rx_frames, self.rx_errors, self.tx_dropped, self.rx_dropped)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Telemetry, int]:
-        ticks: list[TickRecord] = []
-        for _ in range(5):
-            ticks_item, pos = TickRecord._decode(buf, pos)
-            ticks.append(ticks_item)
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 5:
-            raise DecodeError(f'Telemetry.cmds: count {n} over 5')
-        cmds: list[AppliedCommand] = []
-        for _ in range(n):
-            cmds_item, pos = AppliedCommand._decode(buf, pos)
-            cmds.append(cmds_item)
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 5:
-            raise DecodeError(f'Telemetry.decisions: count {n} over 5')
-        decisions: list[Decision] = []
-        for _ in range(n):
-            decisions_item, pos = Decision._decode(buf, pos)
-            decisions.append(decisions_item)
-        v3 = _S_Telemetry_3.unpack_from(buf, pos)
-        pos += 159
-        theta_f = v3[0]
-        omega_f = v3[1]
-        a = list(v3[2:5])
-        b = list(v3[5:8])
-        c = list(v3[8:11])
-        u_cmd = v3[11]
-        u_applied = v3[12]
-        mode = v3[13]
-        errors = v3[14]
-        app_flags = v3[15]
-        motor_state = v3[16]
-        motor_torque = v3[17]
-        motor_cmds = v3[18]
-        loop_max_us = v3[19]
-        loop_max_total_us = v3[20]
-        overruns = v3[21]
-        imu_samples = v3[22]
-        imu_errors = v3[23]
-        rx_frames = v3[24]
-        rx_errors = v3[25]
-        tx_dropped = v3[26]
-        rx_dropped = v3[27]
-        return cls(ticks, cmds, decisions, theta_f, omega_f, a, b, c, u_cmd, u_applied, mode, errors, app_flags, motor_state, motor_torque, motor_cmds, loop_max_us, loop_max_total_us, overruns, imu_samples, imu_errors, rx_frames, rx_errors, tx_dropped, rx_dropped), pos
-
 
 @dataclass(slots=True)
-class Identity:
+class Identity(Payload):
     """reply to Identify."""
 
     TYPE: ClassVar[int] = 0x81
     STREAM: ClassVar[int] = 1
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<I', ('req_seq',)),
+        Text('firmware_version', 32),
+        Text('build_flags', 160),
+        Scalars('<BHBI', ('protocol_version', 'param_count', 'ticks_per_frame', 'tick_us')),
+        Text('serial', 32),
+        Text('boot_id', 16),
+    )
     req_seq: int = 0  # seq of the command answered
     firmware_version: str = ""  # e.g. legswing 0.1.0
     build_flags: str = ""  # compiler flags of the build
@@ -402,82 +283,16 @@ class Identity:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_Identity_0.pack(self.req_seq)
-        data = self.firmware_version.encode('ascii')
-        if len(data) > 32:
-            raise ValueError('Identity.firmware_version: over 32 bytes')
-        out += _U8.pack(len(data))
-        out += data
-        data = self.build_flags.encode('ascii')
-        if len(data) > 160:
-            raise ValueError('Identity.build_flags: over 160 bytes')
-        out += _U8.pack(len(data))
-        out += data
-        out += _S_Identity_3.pack(self.protocol_version, self.param_count, self.ticks_per_frame, self.tick_us)
-        data = self.serial.encode('ascii')
-        if len(data) > 32:
-            raise ValueError('Identity.serial: over 32 bytes')
-        out += _U8.pack(len(data))
-        out += data
-        data = self.boot_id.encode('ascii')
-        if len(data) > 16:
-            raise ValueError('Identity.boot_id: over 16 bytes')
-        out += _U8.pack(len(data))
-        out += data
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Identity, int]:
-        v0 = _S_Identity_0.unpack_from(buf, pos)
-        pos += 4
-        req_seq = v0[0]
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 32:
-            raise DecodeError(f'Identity.firmware_version: count {n} over 32')
-        if pos + n > len(buf):
-            raise DecodeError('Identity.firmware_version: truncated')
-        firmware_version = bytes(buf[pos:pos + n]).decode('ascii', 'replace')
-        pos += n
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 160:
-            raise DecodeError(f'Identity.build_flags: count {n} over 160')
-        if pos + n > len(buf):
-            raise DecodeError('Identity.build_flags: truncated')
-        build_flags = bytes(buf[pos:pos + n]).decode('ascii', 'replace')
-        pos += n
-        v3 = _S_Identity_3.unpack_from(buf, pos)
-        pos += 8
-        protocol_version = v3[0]
-        param_count = v3[1]
-        ticks_per_frame = v3[2]
-        tick_us = v3[3]
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 32:
-            raise DecodeError(f'Identity.serial: count {n} over 32')
-        if pos + n > len(buf):
-            raise DecodeError('Identity.serial: truncated')
-        serial = bytes(buf[pos:pos + n]).decode('ascii', 'replace')
-        pos += n
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 16:
-            raise DecodeError(f'Identity.boot_id: count {n} over 16')
-        if pos + n > len(buf):
-            raise DecodeError('Identity.boot_id: truncated')
-        boot_id = bytes(buf[pos:pos + n]).decode('ascii', 'replace')
-        pos += n
-        return cls(req_seq, firmware_version, build_flags, protocol_version, param_count, ticks_per_frame, tick_us, serial, boot_id), pos
-
 
 @dataclass(slots=True)
-class ParamValue:
+class ParamValue(Payload):
     """reply to GetParam and SetParam: the value now in force and the status."""
 
     TYPE: ClassVar[int] = 0x82
     STREAM: ClassVar[int] = 1
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<IHdB', ('req_seq', 'id', 'value', 'status')),
+    )
     req_seq: int = 0  # seq of the command answered
     id: int = 0  # parameter id
     value: float = 0.0  # current value (unchanged if rejected; 0 for an unknown id)
@@ -485,108 +300,64 @@ class ParamValue:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_ParamValue_0.pack(self.req_seq, self.id, self.value, self.status)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[ParamValue, int]:
-        v0 = _S_ParamValue_0.unpack_from(buf, pos)
-        pos += 15
-        req_seq = v0[0]
-        id = v0[1]
-        value = v0[2]
-        status = v0[3]
-        return cls(req_seq, id, value, status), pos
-
 
 @dataclass(slots=True)
-class ParamAll:
+class ParamAll(Payload):
     """reply to GetAllParams: every parameter in id order."""
 
     TYPE: ClassVar[int] = 0x83
     STREAM: ClassVar[int] = 1
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<I', ('req_seq',)),
+        ScalarList('values', 96, 'd'),
+    )
     req_seq: int = 0  # seq of the command answered
     values: list[float] = field(default_factory=list)  # value of parameter id i at index i
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_ParamAll_0.pack(self.req_seq)
-        if len(self.values) > 96:
-            raise ValueError('ParamAll.values: over 96 items')
-        out += _U8.pack(len(self.values))
-        out += struct.pack(f'<{len(self.values)}d', *self.values)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[ParamAll, int]:
-        v0 = _S_ParamAll_0.unpack_from(buf, pos)
-        pos += 4
-        req_seq = v0[0]
-        (n,) = _U8.unpack_from(buf, pos)
-        pos += 1
-        if n > 96:
-            raise DecodeError(f'ParamAll.values: count {n} over 96')
-        values = list(struct.unpack_from(f'<{n}d', buf, pos))
-        pos += 8 * n
-        return cls(req_seq, values), pos
-
 
 @dataclass(slots=True)
-class Ack:
+class Ack(Payload):
     """reply to Start, Stop, Estop, ClearFaults."""
 
     TYPE: ClassVar[int] = 0x84
     STREAM: ClassVar[int] = 1
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<IBB', ('req_seq', 'req_type', 'status')),
+    )
     req_seq: int = 0  # seq of the command answered
     req_type: int = 0  # message type answered
     status: int = 0  # 0 = done (CommandStatus)
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_Ack_0.pack(self.req_seq, self.req_type, self.status)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Ack, int]:
-        v0 = _S_Ack_0.unpack_from(buf, pos)
-        pos += 6
-        req_seq = v0[0]
-        req_type = v0[1]
-        status = v0[2]
-        return cls(req_seq, req_type, status), pos
-
 
 @dataclass(slots=True)
-class Nack:
+class Nack(Payload):
     """a well-framed command that was not executed (nothing changed)."""
 
     TYPE: ClassVar[int] = 0x85
     STREAM: ClassVar[int] = 1
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<IBB', ('req_seq', 'req_type', 'reason')),
+    )
     req_seq: int = 0  # seq of the command answered
     req_type: int = 0  # message type received
     reason: int = 0  # why (NackReason)
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_Nack_0.pack(self.req_seq, self.req_type, self.reason)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Nack, int]:
-        v0 = _S_Nack_0.unpack_from(buf, pos)
-        pos += 6
-        req_seq = v0[0]
-        req_type = v0[1]
-        reason = v0[2]
-        return cls(req_seq, req_type, reason), pos
-
 
 @dataclass(slots=True)
-class Config:
+class Config(Payload):
     """reply to GetConfig: the firmware's fixed hardware configuration (main.cpp)."""
 
     TYPE: ClassVar[int] = 0x86
     STREAM: ClassVar[int] = 1
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<IBbdBbdbddIB', ('req_seq', 'theta_axis', 'theta_sign', 'theta_offset', 'omega_axis', 'omega_sign', 'gear_ratio', 'motor_sign', 'motor_min', 'motor_max', 'motor_refresh_us', 'config_ok')),
+    )
     req_seq: int = 0  # seq of the command answered
     theta_axis: int = 0  # IMU Euler axis 0..2 giving theta
     theta_sign: int = 0  # +1 or -1
@@ -602,30 +373,9 @@ class Config:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_Config_0.pack(self.req_seq, self.theta_axis, self.theta_sign, self.theta_offset, self.omega_axis, self.omega_sign, self.gear_ratio, self.motor_sign, self.motor_min, self.motor_max, self.motor_refresh_us, self.config_ok)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Config, int]:
-        v0 = _S_Config_0.unpack_from(buf, pos)
-        pos += 46
-        req_seq = v0[0]
-        theta_axis = v0[1]
-        theta_sign = v0[2]
-        theta_offset = v0[3]
-        omega_axis = v0[4]
-        omega_sign = v0[5]
-        gear_ratio = v0[6]
-        motor_sign = v0[7]
-        motor_min = v0[8]
-        motor_max = v0[9]
-        motor_refresh_us = v0[10]
-        config_ok = v0[11]
-        return cls(req_seq, theta_axis, theta_sign, theta_offset, omega_axis, omega_sign, gear_ratio, motor_sign, motor_min, motor_max, motor_refresh_us, config_ok), pos
-
 
 @dataclass(slots=True)
-class Identify:
+class Identify(Payload):
     """ask for Identity."""
 
     TYPE: ClassVar[int] = 0x41
@@ -633,60 +383,38 @@ class Identify:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Identify, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class GetParam:
+class GetParam(Payload):
     """ask for one parameter (ParamValue)."""
 
     TYPE: ClassVar[int] = 0x42
     STREAM: ClassVar[int] = 2
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<H', ('id',)),
+    )
     id: int = 0  # parameter id
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_GetParam_0.pack(self.id)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[GetParam, int]:
-        v0 = _S_GetParam_0.unpack_from(buf, pos)
-        pos += 2
-        id = v0[0]
-        return cls(id), pos
-
 
 @dataclass(slots=True)
-class SetParam:
+class SetParam(Payload):
     """set one parameter; the core validates the whole set (ParamValue)."""
 
     TYPE: ClassVar[int] = 0x43
     STREAM: ClassVar[int] = 2
+    LAYOUT: ClassVar[tuple[Segment, ...]] = (
+        Scalars('<Hd', ('id', 'value')),
+    )
     id: int = 0  # parameter id
     value: float = 0.0  # new value (U8 parameters: an exact small integer)
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        out += _S_SetParam_0.pack(self.id, self.value)
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[SetParam, int]:
-        v0 = _S_SetParam_0.unpack_from(buf, pos)
-        pos += 10
-        id = v0[0]
-        value = v0[1]
-        return cls(id, value), pos
-
 
 @dataclass(slots=True)
-class GetAllParams:
+class GetAllParams(Payload):
     """ask for every parameter (ParamAll)."""
 
     TYPE: ClassVar[int] = 0x44
@@ -694,16 +422,9 @@ class GetAllParams:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[GetAllParams, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class Start:
+class Start(Payload):
     """start a trial: core_reset then core_start, if no fault, not running and params valid (Ack)."""
 
     TYPE: ClassVar[int] = 0x45
@@ -711,16 +432,9 @@ class Start:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Start, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class Stop:
+class Stop(Payload):
     """stop the trial, zero torque (Ack)."""
 
     TYPE: ClassVar[int] = 0x46
@@ -728,16 +442,9 @@ class Stop:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Stop, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class Estop:
+class Estop(Payload):
     """e-stop: zero torque, latched until ClearFaults (Ack)."""
 
     TYPE: ClassVar[int] = 0x47
@@ -745,16 +452,9 @@ class Estop:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Estop, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class ClearFaults:
+class ClearFaults(Payload):
     """clear latched errors (a fault still present latches again next tick) (Ack)."""
 
     TYPE: ClassVar[int] = 0x48
@@ -762,16 +462,9 @@ class ClearFaults:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[ClearFaults, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class GetConfig:
+class GetConfig(Payload):
     """ask for Config."""
 
     TYPE: ClassVar[int] = 0x49
@@ -779,29 +472,15 @@ class GetConfig:
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
 
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[GetConfig, int]:
-        return cls(), pos
-
 
 @dataclass(slots=True)
-class Heartbeat:
+class Heartbeat(Payload):
     """the logger is alive (sent every 0.2 s while it records); no reply. Arms the host-link watchdog of a trial: host_timeout_s without any valid host frame then stops it (kErrLink)."""
 
     TYPE: ClassVar[int] = 0x4A
     STREAM: ClassVar[int] = 2
     seq: int = 0  # header: sequence number in its stream
     t_us: int = 0  # header: device clock (us)
-
-    def _encode(self, out: bytearray) -> None:
-        return
-
-    @classmethod
-    def _decode(cls, buf: bytes, pos: int) -> tuple[Heartbeat, int]:
-        return cls(), pos
 
 
 Message = Telemetry | Identity | ParamValue | ParamAll | Ack | Nack | Config | Identify | GetParam | SetParam | GetAllParams | Start | Stop | Estop | ClearFaults | GetConfig | Heartbeat

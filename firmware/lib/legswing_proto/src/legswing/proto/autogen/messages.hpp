@@ -134,6 +134,15 @@ enum AppFlag : uint8_t {
   kAppFlagImuFault = 4,
 };
 
+static_assert(kMaxCommandFrame <= kMaxFrame, "a command frame is a frame");
+
+// A message's largest frame fits its link's limit (commands: host -> device).
+template <typename T>
+constexpr bool fits_frame() {
+  return kHeaderSize + T::kMaxPayload + kCrcSize <=
+         (T::kStream == kStreamCommand ? kMaxCommandFrame : kMaxFrame);
+}
+
 // one 1 kHz tick: exactly the core Input of that tick
 struct TickRecord {
   uint32_t t_us;  ///< tick timestamp passed to core_step (us)
@@ -201,7 +210,7 @@ struct Telemetry {
   uint32_t tx_dropped;  ///< frames not sent because the link was full, since boot
   uint32_t rx_dropped;  ///< intact command frames not executed since boot: the command queue was full, or an e-stop discarded them
 };
-static_assert(kHeaderSize + Telemetry::kMaxPayload + kCrcSize <= kMaxFrame, "Telemetry too big");
+static_assert(fits_frame<Telemetry>(), "Telemetry too big");
 
 // reply to Identify
 struct Identity {
@@ -222,7 +231,7 @@ struct Identity {
   uint8_t boot_id_count;  ///< used elements of boot_id
   char boot_id[16];  ///< 16 hex digits drawn at power-on (Teensy: its TRNG; the twin: from its setup): a new value is a reboot; empty if unknown
 };
-static_assert(kHeaderSize + Identity::kMaxPayload + kCrcSize <= kMaxFrame, "Identity too big");
+static_assert(fits_frame<Identity>(), "Identity too big");
 
 // reply to GetParam and SetParam: the value now in force and the status
 struct ParamValue {
@@ -234,7 +243,7 @@ struct ParamValue {
   double value;  ///< current value (unchanged if rejected; 0 for an unknown id)
   uint8_t status;  ///< 0 = ok (ParamStatus)
 };
-static_assert(kHeaderSize + ParamValue::kMaxPayload + kCrcSize <= kMaxFrame, "ParamValue too big");
+static_assert(fits_frame<ParamValue>(), "ParamValue too big");
 
 // reply to GetAllParams: every parameter in id order
 struct ParamAll {
@@ -245,7 +254,7 @@ struct ParamAll {
   uint8_t values_count;  ///< used elements of values
   double values[96];  ///< value of parameter id i at index i
 };
-static_assert(kHeaderSize + ParamAll::kMaxPayload + kCrcSize <= kMaxFrame, "ParamAll too big");
+static_assert(fits_frame<ParamAll>(), "ParamAll too big");
 
 // reply to Start, Stop, Estop, ClearFaults
 struct Ack {
@@ -256,7 +265,7 @@ struct Ack {
   uint8_t req_type;  ///< message type answered
   uint8_t status;  ///< 0 = done (CommandStatus)
 };
-static_assert(kHeaderSize + Ack::kMaxPayload + kCrcSize <= kMaxFrame, "Ack too big");
+static_assert(fits_frame<Ack>(), "Ack too big");
 
 // a well-framed command that was not executed (nothing changed)
 struct Nack {
@@ -267,7 +276,7 @@ struct Nack {
   uint8_t req_type;  ///< message type received
   uint8_t reason;  ///< why (NackReason)
 };
-static_assert(kHeaderSize + Nack::kMaxPayload + kCrcSize <= kMaxFrame, "Nack too big");
+static_assert(fits_frame<Nack>(), "Nack too big");
 
 // reply to GetConfig: the firmware's fixed hardware configuration (main.cpp)
 struct Config {
@@ -287,7 +296,7 @@ struct Config {
   uint32_t motor_refresh_us;  ///< torque command re-sent at least this often (ODrive watchdog feed) (us)
   uint8_t config_ok;  ///< 1 if the configuration validated at boot
 };
-static_assert(kHeaderSize + Config::kMaxPayload + kCrcSize <= kMaxFrame, "Config too big");
+static_assert(fits_frame<Config>(), "Config too big");
 
 // ask for Identity
 struct Identify {
@@ -296,8 +305,7 @@ struct Identify {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + Identify::kMaxPayload + kCrcSize <= kMaxFrame, "Identify too big");
-static_assert(kHeaderSize + Identify::kMaxPayload + kCrcSize <= kMaxCommandFrame, "Identify too big");
+static_assert(fits_frame<Identify>(), "Identify too big");
 
 // ask for one parameter (ParamValue)
 struct GetParam {
@@ -306,8 +314,7 @@ struct GetParam {
   static constexpr size_t kMaxPayload = 2;
   uint16_t id;  ///< parameter id
 };
-static_assert(kHeaderSize + GetParam::kMaxPayload + kCrcSize <= kMaxFrame, "GetParam too big");
-static_assert(kHeaderSize + GetParam::kMaxPayload + kCrcSize <= kMaxCommandFrame, "GetParam too big");
+static_assert(fits_frame<GetParam>(), "GetParam too big");
 
 // set one parameter; the core validates the whole set (ParamValue)
 struct SetParam {
@@ -317,8 +324,7 @@ struct SetParam {
   uint16_t id;  ///< parameter id
   double value;  ///< new value (U8 parameters: an exact small integer)
 };
-static_assert(kHeaderSize + SetParam::kMaxPayload + kCrcSize <= kMaxFrame, "SetParam too big");
-static_assert(kHeaderSize + SetParam::kMaxPayload + kCrcSize <= kMaxCommandFrame, "SetParam too big");
+static_assert(fits_frame<SetParam>(), "SetParam too big");
 
 // ask for every parameter (ParamAll)
 struct GetAllParams {
@@ -327,8 +333,7 @@ struct GetAllParams {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + GetAllParams::kMaxPayload + kCrcSize <= kMaxFrame, "GetAllParams too big");
-static_assert(kHeaderSize + GetAllParams::kMaxPayload + kCrcSize <= kMaxCommandFrame, "GetAllParams too big");
+static_assert(fits_frame<GetAllParams>(), "GetAllParams too big");
 
 // start a trial: core_reset then core_start, if no fault, not running and params valid (Ack)
 struct Start {
@@ -337,8 +342,7 @@ struct Start {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + Start::kMaxPayload + kCrcSize <= kMaxFrame, "Start too big");
-static_assert(kHeaderSize + Start::kMaxPayload + kCrcSize <= kMaxCommandFrame, "Start too big");
+static_assert(fits_frame<Start>(), "Start too big");
 
 // stop the trial, zero torque (Ack)
 struct Stop {
@@ -347,8 +351,7 @@ struct Stop {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + Stop::kMaxPayload + kCrcSize <= kMaxFrame, "Stop too big");
-static_assert(kHeaderSize + Stop::kMaxPayload + kCrcSize <= kMaxCommandFrame, "Stop too big");
+static_assert(fits_frame<Stop>(), "Stop too big");
 
 // e-stop: zero torque, latched until ClearFaults (Ack)
 struct Estop {
@@ -357,8 +360,7 @@ struct Estop {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + Estop::kMaxPayload + kCrcSize <= kMaxFrame, "Estop too big");
-static_assert(kHeaderSize + Estop::kMaxPayload + kCrcSize <= kMaxCommandFrame, "Estop too big");
+static_assert(fits_frame<Estop>(), "Estop too big");
 
 // clear latched errors (a fault still present latches again next tick) (Ack)
 struct ClearFaults {
@@ -367,8 +369,7 @@ struct ClearFaults {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + ClearFaults::kMaxPayload + kCrcSize <= kMaxFrame, "ClearFaults too big");
-static_assert(kHeaderSize + ClearFaults::kMaxPayload + kCrcSize <= kMaxCommandFrame, "ClearFaults too big");
+static_assert(fits_frame<ClearFaults>(), "ClearFaults too big");
 
 // ask for Config
 struct GetConfig {
@@ -377,8 +378,7 @@ struct GetConfig {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + GetConfig::kMaxPayload + kCrcSize <= kMaxFrame, "GetConfig too big");
-static_assert(kHeaderSize + GetConfig::kMaxPayload + kCrcSize <= kMaxCommandFrame, "GetConfig too big");
+static_assert(fits_frame<GetConfig>(), "GetConfig too big");
 
 // the logger is alive (sent every 0.2 s while it records); no reply. Arms the host-link watchdog of a trial: host_timeout_s without any valid host frame then stops it (kErrLink)
 struct Heartbeat {
@@ -387,8 +387,7 @@ struct Heartbeat {
   static constexpr size_t kMaxPayload = 0;
   uint8_t unused_;  ///< empty payload
 };
-static_assert(kHeaderSize + Heartbeat::kMaxPayload + kCrcSize <= kMaxFrame, "Heartbeat too big");
-static_assert(kHeaderSize + Heartbeat::kMaxPayload + kCrcSize <= kMaxCommandFrame, "Heartbeat too big");
+static_assert(fits_frame<Heartbeat>(), "Heartbeat too big");
 
 bool encode(Writer* w, const TickRecord& v);
 bool decode(Reader* r, TickRecord* v);
