@@ -7,10 +7,12 @@ import importlib
 import os
 import struct
 import sys
+import tty
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
@@ -20,6 +22,10 @@ import pytest
 COMPARED_TICKS: Counter[str] = Counter()
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
+
+if TYPE_CHECKING:
+    from legswing.host.device.port import Link
+
 NOBODY = 65534  # the uid (and gid) a test drops to when it acts as another local account
 
 
@@ -33,6 +39,24 @@ def need_root() -> None:
 
 
 TOOLS = Path(__file__).resolve().parent.parent / "tools"
+
+
+@pytest.fixture
+def pty_link() -> Iterator[tuple[Link, int]]:
+    """A logger's Link open on a raw pty: (the link, the pty master's fd, non-blocking)."""
+    from legswing.host.device.port import Link
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    os.set_blocking(master, False)
+    link = Link(os.ttyname(slave))
+    link.open()
+    try:
+        yield link, master
+    finally:
+        link.close()
+        os.close(master)
+        os.close(slave)
 
 
 def require_pio() -> None:

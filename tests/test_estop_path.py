@@ -70,6 +70,15 @@ def _poll_until(server: relay.RelayServer, want: int, timeout: float = 5.0) -> l
     return frames
 
 
+def _fill(server: relay.RelayServer) -> list[socket.socket]:
+    """relay.MAX_CLIENTS clients, each accepted by the server before the next connects."""
+    clients = []
+    for _ in range(relay.MAX_CLIENTS):
+        clients.append(_client(server))
+        _poll_until(server, 0, 0)
+    return clients
+
+
 def _estop_seq(frame: bytes) -> int | None:
     return int(P.decode_frame(frame[:-1]).seq) if relay.is_estop(frame) else None
 
@@ -95,10 +104,7 @@ def test_an_estop_from_a_waiting_client_after_the_others_left_is_forwarded(
     """Finding 1: 8 clients, a 9th waits over the cap, the 8 leave, the 9th sends Estop."""
     server = relay.RelayServer("/dev/ttyFAKE0")
     try:
-        hogs = []
-        for _ in range(relay.MAX_CLIENTS):
-            hogs.append(_client(server))
-            _poll_until(server, 0, 0)
+        hogs = _fill(server)
         late = _client(server)
         assert server.poll() == []  # the 9th waits
         for c in hogs:
@@ -173,10 +179,7 @@ def test_an_idle_client_gives_its_slot_to_a_new_one(private_base: Path,
     monkeypatch.setattr(relay, "IDLE_EVICT_S", 0.05, raising=False)
     server = relay.RelayServer("/dev/ttyFAKE0")
     try:
-        idle = []
-        for _ in range(relay.MAX_CLIENTS):
-            idle.append(_client(server))
-            _poll_until(server, 0, 0)
+        idle = _fill(server)
         time.sleep(0.1)  # older than IDLE_EVICT_S: what is measured, not a wait for an event
         late = _client(server)
         late.sendall(P.encode_frame(P.GetParam(id=1), seq=5))
@@ -189,36 +192,27 @@ def test_an_idle_client_gives_its_slot_to_a_new_one(private_base: Path,
         server.close()
 
 
-def test_two_estops_queued_together_both_reach_the_device() -> None:
+def test_two_estops_queued_together_both_reach_the_device(pty_link: tuple[Link, int]) -> None:
     """Finding 4: the second e-stop no longer discards the first one still queued."""
-    master, slave = pty.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    link = Link(os.ttyname(slave))
-    link.open()
-    try:
-        for _ in range(100_000):  # the device reads nothing: fill the pty until the logger queues
-            link.write(P.encode_frame(P.GetParam(id=1), seq=1))
-            if link.queued:
-                break
-        assert link.queued
-        link.write(_estop(11), urgent=True)
-        link.write(_estop(12), urgent=True)
-        data = bytearray()
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not data.endswith(_estop(12)):
-            select.select([master], [], [], 0.01)
-            try:
-                data += os.read(master, 65536)
-            except BlockingIOError:
-                pass
-            link.pump()
-        seqs = [_estop_seq(f + b"\x00") for f in bytes(data).split(b"\x00")]
-        assert [s for s in seqs if s is not None] == [11, 12]
-    finally:
-        link.close()
-        os.close(master)
-        os.close(slave)
+    link, master = pty_link
+    for _ in range(100_000):  # the device reads nothing: fill the pty until the logger queues
+        link.write(P.encode_frame(P.GetParam(id=1), seq=1))
+        if link.queued:
+            break
+    assert link.queued
+    link.write(_estop(11), urgent=True)
+    link.write(_estop(12), urgent=True)
+    data = bytearray()
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and not data.endswith(_estop(12)):
+        select.select([master], [], [], 0.01)
+        try:
+            data += os.read(master, 65536)
+        except BlockingIOError:
+            pass
+        link.pump()
+    seqs = [_estop_seq(f + b"\x00") for f in bytes(data).split(b"\x00")]
+    assert [s for s in seqs if s is not None] == [11, 12]
 
 
 # ---------------------------------------------------------------- the logger process

@@ -10,28 +10,9 @@ from __future__ import annotations
 
 import os
 import time
-import tty
-from collections.abc import Iterator
-
-import pytest
 
 from legswing.host.device.port import OUT_QUEUE_BYTES, Link
 from legswing.host.wire import codec as P
-
-
-@pytest.fixture
-def pty_link() -> Iterator[tuple[Link, int]]:
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    os.set_blocking(master, False)
-    link = Link(os.ttyname(slave))
-    link.open()
-    try:
-        yield link, master
-    finally:
-        link.close()
-        os.close(master)
-        os.close(slave)
 
 
 def _drain(master: int) -> bytes:

@@ -11,7 +11,15 @@ from legswing.host.wire import codec as P
 
 _N = len(NAMES)
 _I = INDEX
-_DECISION_FIELDS = ("event_lag", "z", "pred_error", "u_cmd", "u_applied")
+# (field of the message, its column): what each part of a frame writes as it is
+_COMMAND_CELLS = (("op", "op"), ("param_id", "op_param"), ("value", "op_value"),
+                  ("status", "op_status"))
+_SNAPSHOT_CELLS = tuple((name, name) for name in (
+    "u_cmd", "u_applied", "theta_f", "omega_f", "mode", "errors", "app_flags", "motor_state",
+    "motor_torque", "motor_cmds", "loop_max_us", "overruns", "imu_samples", "imu_errors",
+    "tx_dropped"))
+_DECISION_CELLS = tuple((name, name) for name in (
+    "event", "acted", "adapted", "event_lag", "z", "pred_error", "u_cmd", "u_applied"))
 
 
 def telemetry_rows(msg: P.Telemetry, host_s: float | None) -> list[list[Cell]]:
@@ -57,39 +65,23 @@ def _fill(msg: P.Telemetry, rows: dict[int, list[Cell]], n: int) -> None:
     for c in msg.cmds:
         row = rows.get(c.tick) if c.tick < n else None
         if row is not None:
-            row[_I["op"]] = c.op
-            row[_I["op_param"]] = c.param_id
-            row[_I["op_value"]] = c.value
-            row[_I["op_status"]] = c.status
+            _put(row, c, _COMMAND_CELLS)
     # The snapshot first, so that a decision on the last tick (the same
     # core Output) is what the row shows if the two ever disagreed.
     last = rows.get(n - 1) if n else None
     if last is not None:
         _put_estimates(last, msg.a, msg.b, msg.c)
-        last[_I["u_cmd"]] = msg.u_cmd
-        last[_I["u_applied"]] = msg.u_applied
-        last[_I["theta_f"]] = msg.theta_f
-        last[_I["omega_f"]] = msg.omega_f
-        last[_I["mode"]] = msg.mode
-        last[_I["errors"]] = msg.errors
-        last[_I["app_flags"]] = msg.app_flags
-        last[_I["motor_state"]] = msg.motor_state
-        last[_I["motor_torque"]] = msg.motor_torque
-        last[_I["motor_cmds"]] = msg.motor_cmds
-        last[_I["loop_max_us"]] = msg.loop_max_us
-        last[_I["overruns"]] = msg.overruns
-        last[_I["imu_samples"]] = msg.imu_samples
-        last[_I["imu_errors"]] = msg.imu_errors
-        last[_I["tx_dropped"]] = msg.tx_dropped
+        _put(last, msg, _SNAPSHOT_CELLS)
     for d in msg.decisions:
         row = rows.get(d.tick) if d.tick < n else None
         if row is not None:
-            row[_I["event"]] = d.event
-            row[_I["acted"]] = d.acted
-            row[_I["adapted"]] = d.adapted
-            for name in _DECISION_FIELDS:
-                row[_I[name]] = getattr(d, name)
+            _put(row, d, _DECISION_CELLS)
             _put_estimates(row, d.a, d.b, d.c)
+
+
+def _put(row: list[Cell], part: object, cells: tuple[tuple[str, str], ...]) -> None:
+    for field, column in cells:
+        row[_I[column]] = getattr(part, field)
 
 
 def _put_estimates(row: list[Cell], a: list[float], b: list[float], c: list[float]) -> None:

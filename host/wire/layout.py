@@ -192,16 +192,30 @@ class Payload:
 
     __slots__ = ()
     LAYOUT: ClassVar[tuple[Segment, ...]] = ()
+    # LAYOUT when it is one run of plain scalars (TickRecord...): packed and built directly
+    _FLAT: ClassVar[Scalars | None] = None
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        only = cls.LAYOUT[0] if len(cls.LAYOUT) == 1 else None
+        cls._FLAT = only if isinstance(only, Scalars) and only._flat else None
 
     def _encode(self, out: bytearray) -> None:
+        flat = self._FLAT
+        if flat is not None:
+            out += flat._struct.pack(*flat._get(self))
+            return
         owner = type(self).__name__
         for segment in self.LAYOUT:
             segment.encode(owner, self, out)
 
     @classmethod
     def _decode(cls, buf: bytes, pos: int) -> tuple[Self, int]:
+        make: Callable[..., Self] = cls  # the dataclass's fields, in LAYOUT order
+        flat = cls._FLAT
+        if flat is not None:
+            return make(*flat._struct.unpack_from(buf, pos)), pos + flat._struct.size
         values: list[Any] = []
         for segment in cls.LAYOUT:
             pos = segment.decode(cls.__name__, buf, pos, values)
-        make: Callable[..., Self] = cls  # the dataclass's fields, in LAYOUT order
         return make(*values), pos
