@@ -23,3 +23,7 @@ harness_objects
 mean_abs_pct
 angle_offset  # a plant.json parameter (sim/plant_model.py), read and written by name
 _library  # an autouse fixture (tests/test_odrive_upstream.py)
+# The protocol codec's segments: the generated message tables use them (host/wire/autogen/messages.py).
+Text
+ScalarList
+Nested
