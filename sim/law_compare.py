@@ -26,15 +26,20 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from legswing.sim.imu import crossing_noise_factor
 from legswing.sim.law_preset import COMPARE_PRESETS, FAMILIES, SENSOR_KF, LawFamily, LawPreset
+from legswing.sim.plant_model import PlantParameters
 from legswing.sim.reference.params import Params
-from legswing.sim.rig import RIG_B_HI  # b <= 1 holds the rig's b (0.49-0.71)
-from legswing.sim.sweep_grid import SweepSpec, SweepTable, box_grid, family_laws
+from legswing.sim.rig import (  # b <= 1 holds the rig's b
+    RIG_B_HI,
+    RigSetup,
+    RigTrial,
+    RigTrialRunner,
+)
+from legswing.sim.sweep_grid import Plants, SweepSpec, SweepTable, box_grid, family_laws
 from legswing.sim.sweep_run import run_sweep_spec
 
 NOISES = (0.02, 0.05)  # rad/s on the measured omega at the event
@@ -85,14 +90,15 @@ def settings(base: Params | None = None,
 
 
 def run_setting(setting: Setting, noise: float, grid: int, periods: int,
-                workers: int | None) -> SweepTable:
+                workers: int | None, plants: Plants | None = None) -> SweepTable:
+    """One setting over the box's grid, or over ``plants`` (drawn from a fit)."""
     params = setting.params
     if noise > 0.0:
         r_sd = kf_r_for(noise, params)
         params = dataclasses.replace(params, kf_r_sd=r_sd, kf_q_sd=SENSOR_KF.q_over_r * r_sd,
                                      kf_gate=SENSOR_KF.gate)
     spec = SweepSpec(
-        params, box_grid(grid), laws=family_laws(setting.family),
+        params, plants if plants is not None else box_grid(grid), laws=family_laws(setting.family),
         start_errors=(0.3, -0.3) if noise == 0.0 else (0.3,),
         seeds=(0,) if noise == 0.0 else SEEDS, noise_sd=noise, periods=periods,
     )
@@ -212,17 +218,22 @@ def _plant_metric(table: SweepTable, law: int, key: str) -> np.ndarray:
 
 
 def compare(out_dir: Path, grid: int = 11, periods: int = 30, noises: tuple[float, ...] = NOISES,
-            workers: int | None = None) -> tuple[str, list[Path]]:
-    """Run everything; return the markdown table and the figure paths."""
+            workers: int | None = None, plants: Plants | None = None) -> tuple[str, list[Path]]:
+    """Run everything; return the markdown table and the figure paths.
+
+    ``plants`` (drawn from a fitted plant) replace the box's grid; they have
+    no m x c grid, so no heat maps.
+    """
     rows: list[LawRow] = []
     figures: list[Path] = []
     for noise in (0.0, *noises):
         tables = {}
         for setting in settings():
-            table = run_setting(setting, noise, grid, periods, workers)
+            table = run_setting(setting, noise, grid, periods, workers, plants)
             tables[setting.label] = table
             rows += summarize(setting, noise, table)
-        figures += heatmaps(tables, out_dir, noise)
+        if plants is None:
+            figures += heatmaps(tables, out_dir, noise)
     return format_rows(rows), figures
 
 
@@ -241,6 +252,7 @@ class RigRow:
     torque: float  # mean |U| per pulse (N*m)
     mean_abs_tail_pct: float  # last 10 swings
     saturated_share: float  # pulses at the drive's limit or at the cable's zero
+    case: str = ""  # a fitted plant's label ("": the bar with ``mass`` added)
 
 
 def rig_settings() -> list[tuple[str, dict[str, float]]]:
@@ -260,22 +272,28 @@ def rig_settings() -> list[tuple[str, dict[str, float]]]:
     ]
 
 
-def _rig_trial(job: tuple[str, dict[str, float], float, int, float]) -> tuple[str, float, Any]:
-    from legswing.sim.rig import RigSetup, run_trial
+def _rig_trial(job: tuple[RigTrialRunner, str, dict[str, float], float, int, float,
+                          PlantParameters | None]) -> tuple[str, float, RigTrial]:
+    runner, label, values, mass, seed, duration, plant = job
+    setup = RigSetup(duration_s=duration, overrides=tuple(values.items()), plant=plant)
+    return label, mass, runner(setup, mass, seed, True)
 
-    label, values, mass, seed, duration = job
-    setup = RigSetup(duration_s=duration, overrides=tuple(values.items()))
-    return label, mass, run_trial(setup, mass, seed, True)
 
+def compare_rig(runner: RigTrialRunner, masses: tuple[float, ...] = (0.3, 0.5),
+                seeds: tuple[int, ...] = SEEDS, duration: float = 30.0, workers: int | None = None,
+                plant: PlantParameters | None = None) -> list[RigRow]:
+    """Every rig setting on the rig's added masses, or on one fitted ``plant``.
 
-def compare_rig(masses: tuple[float, ...] = (0.3, 0.5), seeds: tuple[int, ...] = SEEDS,
-                duration: float = 30.0, workers: int | None = None) -> list[RigRow]:
+    ``runner`` runs a trial (legswing.host.twin.rig_sim.run_sih_trial: the SIH stack).
+    """
     from concurrent.futures import ProcessPoolExecutor
 
     from legswing.sim.motor import MotorConfig
 
     limit = MotorConfig().joint_limit()
-    jobs = [(label, values, m, s, duration) for label, values in rig_settings()
+    if plant is not None:
+        masses = (0.0,)
+    jobs = [(runner, label, values, m, s, duration, plant) for label, values in rig_settings()
             for m in masses for s in seeds]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         trials = list(pool.map(_rig_trial, jobs))
@@ -301,18 +319,18 @@ def compare_rig(masses: tuple[float, ...] = (0.3, 0.5), seeds: tuple[int, ...] =
                 label, m, len(sel),
                 None if any(s is None for s in settles) else max(s for s in settles if s is not None),
                 float(np.mean(within)), max(over), float(np.mean(torque)), float(np.mean(tail)),
-                float(np.mean(sat)),
+                float(np.mean(sat)), sel[0].case if sel else "",
             ))
     return rows
 
 
 def format_rig_rows(rows: list[RigRow]) -> str:
-    head = ("| law | added mass kg | trials | worst settle (swing) | within 2 % from swing 10 | "
+    head = ("| law | added mass kg (or plant) | trials | worst settle (swing) | within 2 % from swing 10 | "
             "worst overshoot % | torque N m | mean abs error last 10 % | pulses saturated |")
     lines = [head, "|" + "---|" * 9]
     for r in rows:
         settle = "-" if r.settle_worst is None else str(r.settle_worst)
-        lines.append(f"| {r.label} | {r.mass:g} | {r.trials} | {settle} | {100 * r.within_share:.0f} % | "
+        lines.append(f"| {r.label} | {r.case or f'{r.mass:g}'} | {r.trials} | {settle} | {100 * r.within_share:.0f} % | "
                      f"{r.worst_overshoot_pct:.1f} | {r.torque:.3f} | {r.mean_abs_tail_pct:.2f} | "
                      f"{100 * r.saturated_share:.0f} % |")
     return "\n".join(lines)

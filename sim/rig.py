@@ -1,10 +1,17 @@
-"""The bench rig of Sec. 4.2-4.3 as a tick-level plant, and Fig. 7-8.
+"""The bench rig of Sec. 4.2-4.3: its trials, their summary and Fig. 7-8.
 
 Trials as in Sec. 4.3: 1Mo-1Me-1Ad with z = theta' (z0 = 3.14 rad/s),
 a = 0.7, b = 0.1546, lambda_a = 0.2, lambda_b = 0.8, a in [0.7, 1],
 b in [0.15, 0.3], starting at rest at theta = 0, one-way cable (u >= 0),
 BNO055 at 100 Hz with noise, exponential filter. Five noise seeds per added
 mass, adaptive and non-adaptive; the figures show mean +- 1 sd per swing.
+With ``RigSetup.plant`` (a fitted plant.json) the trials run that plant
+instead of the bar and its added masses.
+
+What a trial is lives here; what runs it is injected (a RigTrialRunner):
+`legswing sim rig` and `sim laws` pass the SIH stack's
+(legswing.host.twin.rig_sim.run_sih_trial: the firmware's App and core
+against legswing_sih's plant, IMU and motor, as `twin --target native`).
 """
 
 from __future__ import annotations
@@ -12,18 +19,19 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from legswing.sim.imu import ImuConfig, ImuModel
-from legswing.sim.motor import MotorConfig, MotorModel
-from legswing.sim.plant import RigConfig, TickPlant
+from legswing.sim.imu import ImuConfig
+from legswing.sim.motor import MotorConfig
+from legswing.sim.plant import RigConfig
+from legswing.sim.plant_model import PlantParameters
 from legswing.sim.pool import process_pool
 from legswing.sim.reference.params import Params, Perf, Variant, default_params, validate
-from legswing.sim.tick_loop import run_ticks
 
 RIG_MASSES = (0.3, 0.5)  # kg, paper Sec. 4.3
 RIG_SEEDS = (0, 1, 2, 3, 4)  # five trials per mass, paper Sec. 4.3
@@ -75,6 +83,11 @@ class RigTrial:
     # projection bounds of model 1: name -> (lo, hi), for the figures
     bounds: dict[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
     noise: str = ""  # the IMU model, for the figures' titles
+    case: str = ""  # the plant: "0.5kg" (the bar + added mass) or the fitted plant's label
+
+    @property
+    def label(self) -> str:
+        return self.case or f"{self.added_mass:g}kg"
 
 
 @dataclass(frozen=True)
@@ -85,51 +98,72 @@ class RigSetup:
     base: Params | None = None
     duration_s: float = 30.0
     overrides: tuple[tuple[str, float], ...] = ()  # applied over rig_params (a law's values)
+    plant: PlantParameters | None = None  # a fitted plant instead of rig + added mass
+    plant_label: str = "fitted plant"  # its name in the tables and figures
 
 
-def run_trial(setup: RigSetup, added_mass: float, seed: int, adaptive: bool) -> RigTrial:
-    rig = dataclasses.replace(setup.rig, added_mass=added_mass)
+# Runs one trial: (setup, added mass, seed, adaptive) -> RigTrial. A
+# top-level function, so that it reaches the worker processes.
+RigTrialRunner = Callable[[RigSetup, float, int, bool], RigTrial]
+
+
+def rig_plant(setup: RigSetup, added_mass: float) -> PlantParameters:
+    """The plant of a trial: ``setup.plant``, else the bar with ``added_mass``."""
+    if setup.plant is not None:
+        return setup.plant
+    p = dataclasses.replace(setup.rig, added_mass=added_mass).pendulum()
+    return PlantParameters(p.inertia, p.gravity_moment, p.damping, stiffness=p.stiffness)
+
+
+def trial_params(setup: RigSetup, adaptive: bool) -> Params:
+    """The controller of one trial: rig_params, adaptive or not, the overrides applied."""
     p = dataclasses.replace(rig_params(setup.motor, setup.base), adaptive=int(adaptive))
     if setup.overrides:
         p = dataclasses.replace(p, **{k: type(getattr(p, k))(v) for k, v in setup.overrides})
         status = validate(p)
         if status != 0:
             raise ValueError(f"rig parameters with overrides do not validate: {status.name}")
-    plant = TickPlant(rig.pendulum())  # at rest at theta = 0
-    imu = ImuModel(dataclasses.replace(setup.imu, seed=seed))
-    log = run_ticks(p, plant, imu, MotorModel(setup.motor), round(setup.duration_s / plant.dt))
-    rows = log.event_rows()
-    z = log.array("z")[rows]
-    a = [row[0] for row in (log.columns["a"][i] for i in rows)]
-    b = [row[0] for row in (log.columns["b"][i] for i in rows)]
-    c = [row[0] for row in (log.columns["c"][i] for i in rows)]
+    return p
+
+
+def trial_from_events(setup: RigSetup, added_mass: float, seed: int, adaptive: bool, p: Params, *,
+                      z: list[float], torque: list[float], t: list[float], a: list[float],
+                      b: list[float], c: list[float]) -> RigTrial:
+    """The RigTrial of the controller's pulses (start and crossings): z, torque, time and estimates."""
     bounds = {k: (float(getattr(p, f"{k}1_lo")), float(getattr(p, f"{k}1_hi"))) for k in "abc"}
     imu = setup.imu
     return RigTrial(
         added_mass, seed, adaptive,
         [float(100.0 * (v - p.z0) / p.z0) for v in z],
-        [float(v) for v in log.array("u_applied")[rows]],
-        [float(v) for v in log.array("t")[rows]],
+        [float(v) for v in torque], [float(v) for v in t],
         [float(v) for v in a], [float(v) for v in b], [float(v) for v in c], bounds,
         f"IMU noise sd {imu.theta_noise_sd:.2g} rad, {imu.omega_noise_sd:.2g} rad/s",
+        setup.plant_label if setup.plant is not None else "",
     )
 
 
-def _job(args: tuple[RigSetup, float, int, bool]) -> RigTrial:
-    return run_trial(*args)
+def _job(args: tuple[RigTrialRunner, RigSetup, float, int, bool]) -> RigTrial:
+    runner, *rest = args
+    return runner(*rest)  # type: ignore[arg-type]
 
 
 def run_rig(
     setup: RigSetup,
+    runner: RigTrialRunner,
     masses: tuple[float, ...] = RIG_MASSES,
     seeds: tuple[int, ...] = RIG_SEEDS,
     workers: int | None = None,
     progress: bool = True,
 ) -> list[RigTrial]:
-    """Every (mass, seed, adaptive) trial; deterministic whatever ``workers``."""
-    jobs = [(setup, m, s, ad) for m in masses for ad in (True, False) for s in seeds]
+    """Every (mass, seed, adaptive) trial; deterministic whatever ``workers``.
+
+    With ``setup.plant`` the masses are not used: one plant, every seed.
+    """
+    if setup.plant is not None:
+        masses = (0.0,)
+    jobs = [(runner, setup, m, s, ad) for m in masses for ad in (True, False) for s in seeds]
     n = (os.cpu_count() or 1) if workers is None else workers
-    from tqdm import tqdm  # the trials take tens of seconds: show their progress
+    from tqdm import tqdm  # the trials take seconds: show their progress
 
     bar = tqdm(total=len(jobs), desc="rig trials", unit="trial", file=sys.stderr,
                disable=not progress)
@@ -155,15 +189,23 @@ def _stack(series: list[list[float]]) -> np.ndarray:
     return np.array([s[:n] for s in series], dtype=float)
 
 
+def cases(trials: list[RigTrial]) -> list[str]:
+    """The trials' plants, by added mass (a fitted plant has one)."""
+    first: dict[str, RigTrial] = {}
+    for t in sorted(trials, key=lambda t: t.added_mass):
+        first.setdefault(t.label, t)
+    return list(first)
+
+
 def summarize(trials: list[RigTrial], tail: int = 10) -> dict[str, Any]:
     """Mean and sd per swing, and the mean |error| of the last ``tail`` swings."""
     out: dict[str, Any] = {}
-    for mass in sorted({t.added_mass for t in trials}):
+    for case in cases(trials):
         for adaptive in (True, False):
-            sel = [t for t in trials if t.added_mass == mass and t.adaptive == adaptive]
+            sel = [t for t in trials if t.label == case and t.adaptive == adaptive]
             err = _stack([t.error_pct for t in sel])
             tq = _stack([t.torque for t in sel])
-            key = f"{mass:g}kg/{'adaptive' if adaptive else 'fixed'}"
+            key = f"{case}/{'adaptive' if adaptive else 'fixed'}"
             out[key] = {
                 "error_pct_mean": err.mean(axis=0).round(4).tolist(),
                 "error_pct_sd": err.std(axis=0, ddof=1).round(4).tolist(),
@@ -191,10 +233,12 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    masses = sorted({t.added_mass for t in trials})
+    masses = cases(trials)
     seeds = sorted({t.seed for t in trials})
     noise = "; ".join(sorted({t.noise for t in trials if t.noise})) or "IMU noise: default model"
-    about = (f"plant: bench rig (0.6 m bar + added mass); variant 1Mo-1Me-1Ad; seeds "
+    fitted = any(t.case for t in trials)
+    plant = masses[0] if fitted else "bench rig (0.6 m bar + added mass)"
+    about = (f"plant: {plant}; SIH stack; variant 1Mo-1Me-1Ad; seeds "
              f"{seeds[0]}..{seeds[-1]}; {noise}")
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -210,7 +254,7 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
             for adaptive, color, style, marker, name in (
                     (False, "tab:blue", "--", "s", "non-adaptive"),
                     (True, "tab:red", "-", "o", "adaptive (1Mo-1Me-1Ad)")):
-                sel = [t for t in trials if t.added_mass == mass and t.adaptive == adaptive]
+                sel = [t for t in trials if t.label == mass and t.adaptive == adaptive]
                 data = _stack([getattr(t, field) for t in sel])
                 k = np.arange(data.shape[1])
                 mean, sd = data.mean(axis=0), data.std(axis=0, ddof=1)
@@ -220,7 +264,7 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
                 ax.axhline(0.0, color="k", lw=0.6)
                 ax.set_ylim(-40, 40)
                 ax.annotate("iteration 0: -100 % (at rest)", (0.02, 0.04), xycoords="axes fraction", fontsize=8)
-            ax.set_title(f"({next(panel)}) added mass {mass:g} kg", fontsize=10)
+            ax.set_title(f"({next(panel)}) {_case_title(mass)}", fontsize=10)
             ax.set_ylabel(label)
             if row == 1:
                 ax.set_xlabel("iteration (swing)")
@@ -237,7 +281,7 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
     for row, (field, label) in enumerate((("a", r"$\hat a$"), ("b", r"$\hat b$"), ("c", r"$\hat c$"))):
         for col, mass in enumerate(masses):
             ax = axes[row][col]
-            learned = [t for t in trials if t.added_mass == mass and t.adaptive]
+            learned = [t for t in trials if t.label == mass and t.adaptive]
             for t in learned:
                 values = getattr(t, field)
                 ax.step(np.arange(len(values)), values, where="post", lw=1.3, label=f"seed {t.seed}")
@@ -247,7 +291,7 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
                     ax.axhline(v, color="tab:orange", lw=2.5, alpha=0.45,
                                label="projection bounds" if i == 0 else None)
             ax.axhline(fixed[field], color="k", ls="--", lw=1.0, label="non-adaptive / initial")
-            ax.set_title(f"({next(panel)}) added mass {mass:g} kg", fontsize=10)
+            ax.set_title(f"({next(panel)}) {_case_title(mass)}", fontsize=10)
             ax.set_ylabel(label)
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             if row == 2:
@@ -258,6 +302,10 @@ def plot_rig(trials: list[RigTrial], out_dir: Path) -> list[Path]:
                  fontsize=10)
     paths.append(_save(fig, out_dir / "fig8_parameters.png"))
     return paths
+
+
+def _case_title(case: str) -> str:
+    return f"added mass {case.removesuffix('kg')} kg" if case.endswith("kg") else case
 
 
 def _save(fig: Any, path: Path) -> Path:

@@ -8,7 +8,7 @@ scipy: legswing.sim.event_loop.run_event_loop (solve_ivp, DOP853, rtol 1e-10) wi
 the Python reference of the core, one run at a time; the reference the
 native engine is checked against.
 
-Both take the same plant (Pendulum.point_mass), parameters, start speed and
+Both take the same plant (Plants.pendulums), parameters, start speed and
 noise, and return the same table (legswing.sim.sweep_grid.finish_table).
 """
 
@@ -20,7 +20,6 @@ import numpy as np
 
 from legswing.sim.event_loop import EventTrace, run_event_loop, start_omega
 from legswing.sim.linearize import energy_params, horizon_s
-from legswing.sim.pendulum import Pendulum
 from legswing.sim.reference.params import Params, param_values
 from legswing.sim.sweep_grid import SweepSpec, SweepTable, finish_table
 
@@ -41,8 +40,7 @@ def run_block_scipy(spec: SweepSpec) -> SweepTable:
     stopped = np.zeros(n_runs, dtype=bool)
     torque = np.zeros(n_runs)
     row = 0
-    for m, c in zip(spec.plants.m.tolist(), spec.plants.c.tolist()):
-        plant = Pendulum.point_mass(m, c, spec.length)
+    for m, plant in zip(spec.plants.m.tolist(), spec.plants.pendulums(spec.length)):
         laws = _run_params(spec, m)
         for start in spec.start_errors:
             for k in range(len(spec.seeds)):
@@ -66,8 +64,8 @@ def _mean_abs_torque(trace: EventTrace) -> float:
 def run_block_native(spec: SweepSpec) -> SweepTable:
     from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
-    ms, cs = spec.plants.m.tolist(), spec.plants.c.tolist()
-    pendulums = [Pendulum.point_mass(m, c, spec.length) for m, c in zip(ms, cs)]
+    ms = spec.plants.m.tolist()
+    pendulums = spec.plants.pendulums(spec.length)
     plants = np.array([(p.inertia, p.gravity_moment, p.damping, p.stiffness) for p in pendulums])
     horizon = np.array([horizon_s(p) for p in pendulums])
     n_p, n_e, n_s, n_l = len(ms), len(spec.start_errors), len(spec.seeds), len(spec.laws)

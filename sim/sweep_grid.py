@@ -4,7 +4,9 @@ A sweep is a list of closed-loop runs (legswing.sim.event_loop, or the native
 engine's copy-free C++ twin of it). Its axes:
 
 - plants: (m, c) pairs, a regular m x c grid over the paper's box or random
-  draws from it (a Monte Carlo with a stated seed);
+  draws from it (a Monte Carlo with a stated seed), or general pendulums
+  (I, G, c, k) drawn from a fitted plant's uncertainty
+  (:func:`fitted_draws`, legswing.sim.plant_draws);
 - start errors: z(0) = (1 + e) z0;
 - noise seeds: seed s gives the omega noise the controller sees at each
   event, ``noise_sd * default_rng(s).standard_normal(2 (periods + 1))``
@@ -27,6 +29,9 @@ import numpy as np
 
 from legswing.sim.law_preset import FAMILIES, LawFamily, family
 from legswing.sim.linearize import PAPER_BOX
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.plant_draws import draw_plants
+from legswing.sim.plant_model import PlantFile
 from legswing.sim.reference.params import VARIANT_NAMES, Params
 
 # The native engine's integrator and step (s): tests/test_sweep_native.py
@@ -93,20 +98,47 @@ def grid_values(lo: float, hi: float, n: int) -> np.ndarray:
     return np.array([lo + (hi - lo) * i / (n - 1) for i in range(n)])
 
 
+# Terms of the fitted model the event-level engines do not simulate (they
+# integrate I theta'' = u - c theta' - G sin(theta) - k theta between crossings).
+EVENT_MISSING_TERMS = ("coulomb", "angle_offset", "torque_delay")
+DRAWN_COLUMNS = ("inertia", "gravity_moment", "stiffness")  # table columns of drawn plants
+
+
 @dataclass(frozen=True)
 class Plants:
-    """The plant axis: masses and damping, one entry per plant."""
+    """The plant axis: masses and damping, one entry per plant.
+
+    A point mass on the sweep's rod (``Pendulum.point_mass(m, c, length)``)
+    unless ``inertia`` and ``gravity_moment`` are given (drawn plants): then
+    each plant is ``Pendulum(inertia, gravity_moment, c, stiffness)`` and
+    ``m`` is its point-mass equivalent I / l^2 (for the tables and figures).
+    """
 
     m: np.ndarray  # kg
     c: np.ndarray  # N*m*s/rad
     grid_shape: tuple[int, int] | None = None  # (n_m, n_c) when an m-major grid
     source: str = "grid"
+    inertia: np.ndarray | None = None  # kg*m^2 (drawn plants)
+    gravity_moment: np.ndarray | None = None  # N*m
+    stiffness: np.ndarray | None = None  # N*m/rad
 
     def __len__(self) -> int:
         return len(self.m)
 
     def block(self, lo: int, hi: int) -> Plants:
-        return Plants(self.m[lo:hi], self.c[lo:hi], None, self.source)
+        def cut(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[lo:hi]
+
+        return Plants(self.m[lo:hi], self.c[lo:hi], None, self.source, cut(self.inertia),
+                      cut(self.gravity_moment), cut(self.stiffness))
+
+    def pendulums(self, length: float) -> list[Pendulum]:
+        """Each plant as the pendulum the engines integrate."""
+        if self.inertia is None or self.gravity_moment is None:
+            return [Pendulum.point_mass(m, c, length) for m, c in zip(self.m.tolist(), self.c.tolist())]
+        k = self.stiffness if self.stiffness is not None else np.zeros(len(self.m))
+        return [Pendulum(i, g, c, s) for i, g, c, s in zip(
+            self.inertia.tolist(), self.gravity_moment.tolist(), self.c.tolist(), k.tolist())]
 
 
 def box_grid(n_m: int, n_c: int | None = None) -> Plants:
@@ -125,6 +157,27 @@ def box_draws(n: int, seed: int) -> Plants:
     rng = np.random.default_rng(seed)
     (m_lo, m_hi), (c_lo, c_hi) = PAPER_BOX["m"], PAPER_BOX["c"]
     return Plants(rng.uniform(m_lo, m_hi, n), rng.uniform(c_lo, c_hi, n), None, f"monte-carlo seed {seed}")
+
+
+def fitted_draws(plant: PlantFile, n: int, seed: int, length: float = 1.0) -> Plants:
+    """n plants from a fitted plant.json's uncertainty (legswing.sim.plant_draws).
+
+    ValueError (one line) if the fit has a term the event-level engines
+    cannot simulate: Coulomb friction, an angle offset or a torque delay
+    whose value or sd is not zero. Dropping it would sweep another plant
+    than the one fitted; the SIH plant of `sim rig --plant` runs them.
+    """
+    present = [t for t in EVENT_MISSING_TERMS
+               if (plant.values.get(t) or 0.0) != 0.0 or (plant.sds.get(t) or 0.0) != 0.0]
+    if present:
+        raise ValueError(
+            f"the event-level sweep engines simulate I, G, c and k only, and this plant has "
+            f"{', '.join(present)}: run it at tick level with `legswing sim rig --plant`")
+    draws = draw_plants(plant, n, seed)
+    inertia = np.array([p.inertia for p in draws])
+    return Plants(inertia / (length * length), np.array([p.viscous for p in draws]), None,
+                  f"fit draws seed {seed}", inertia, np.array([p.gravity_moment for p in draws]),
+                  np.array([p.stiffness for p in draws]))
 
 
 @dataclass(frozen=True)
@@ -171,7 +224,7 @@ class SweepSpec:
         n_p, n_e, n_s, n_l = len(self.plants), len(self.start_errors), len(self.seeds), len(self.laws)
         shape = (n_p, n_e, n_s, n_l)
         idx = np.indices(shape).reshape(4, -1)
-        return {
+        out = {
             "plant": idx[0],
             "m": self.plants.m[idx[0]],
             "c": self.plants.c[idx[0]],
@@ -179,6 +232,11 @@ class SweepSpec:
             "seed": np.asarray(self.seeds, dtype=np.int64)[idx[2]],
             "law": idx[3],
         }
+        for name in DRAWN_COLUMNS:  # drawn plants: the whole pendulum
+            values = getattr(self.plants, name)
+            if values is not None:
+                out[name] = values[idx[0]]
+        return out
 
 
 @dataclass
@@ -247,5 +305,5 @@ def concat_tables(spec: SweepSpec, parts: list[SweepTable]) -> SweepTable:
     """Blocks of plants back into one table (parts in plant order)."""
     error_pct = np.concatenate([p.error_pct for p in parts])
     columns = {k: np.concatenate([p.columns[k] for p in parts]) for k in parts[0].columns}
-    columns.update({k: v for k, v in spec.axes().items() if k in ("plant", "m", "c")})
+    columns.update({k: v for k, v in spec.axes().items() if k in ("plant", "m", "c", *DRAWN_COLUMNS)})
     return SweepTable(spec, columns, error_pct)

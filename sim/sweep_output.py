@@ -18,7 +18,7 @@ import numpy as np
 from legswing.sim.sweep_grid import SweepTable
 
 FORMATS = ("csv", "parquet")
-_COLUMNS = ("plant", "m", "c", "start_error", "seed", "law", "settle_2", "settle_10",
+_COLUMNS = ("plant", "m", "c", "inertia", "gravity_moment", "stiffness", "start_error", "seed", "law", "settle_2", "settle_10",
             "final_error_pct", "stopped", "overshoot_pct", "mean_abs_torque")
 
 

@@ -1,4 +1,12 @@
-"""Tick-level closed loop: the firmware's view at 1 kHz.
+"""Tick-level closed loop in Python: the reference the golden traces are made with.
+
+Not the rig's simulator: `legswing sim rig` and `sim laws` run the SIH
+stack (legswing.host.twin.rig_sim: the firmware's App and core against
+legswing_sih's plant, IMU and motor). This loop stays as the reference of
+tests/golden (regenerate.py: the golden traces of the Python core), of
+tests/test_sim_closed_loop.py (the tick loop against the event loop) and of
+bench/bench_imu.py (the IMU's gravity-reference model, which the SIH IMU
+does not have).
 
 Each tick, in this order (what the Teensy loop does):
   1. the IMU model gives the sample the firmware reads now (held between

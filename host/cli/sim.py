@@ -1,7 +1,8 @@
 """``legswing sim``: linearize, reproduce, sweep, rig.
 
 Parsing and printing only; every subcommand calls an importable function of
-the same name in sim/ (linearize_report, reproduce, run_sweep, run_rig).
+the same name in sim/ (linearize_report, reproduce, run_sweep, run_rig); the
+rig's trials run on the SIH stack (legswing.host.twin.rig_sim).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from legswing.host.run.units import write_units
 from legswing.sim.reference.params import Formulation, Params, ParamStatus, validate
 
 _FORMULATIONS = {"delta": Formulation.DELTA, "affine": Formulation.AFFINE}
+DEFAULT_DRAWS = 100  # plants drawn from a fit's uncertainty
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -56,6 +58,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     sw.add_argument("--monte-carlo", type=int, metavar="N",
                     help="N plants drawn uniformly from the box instead of the grid")
     sw.add_argument("--mc-seed", type=int, default=1, help="seed of the Monte Carlo draw (default 1)")
+    sw.add_argument("--plant", type=Path, metavar="PLANT.json",
+                    help="draw the plants from this fit's uncertainty instead of the paper's box "
+                         f"(--monte-carlo of them, default {DEFAULT_DRAWS}; seed --mc-seed)")
     sw.add_argument("--engine", choices=("native", "scipy"), default="native",
                     help="native C++ engine (default) or the SciPy reference loop; "
                          "--bounds box/box-c are computed on the same engine")
@@ -88,6 +93,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     rig.add_argument("--seeds", type=int, default=5, help="trials per mass (default 5)")
     rig.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     rig.add_argument("--springs", action="store_true", help="model the two 1.13 N/m springs")
+    rig.add_argument("--plant", type=Path, metavar="PLANT.json",
+                     help="a fitted plant (legswing fit) instead of the bar and its added masses")
     rig.add_argument("--params", type=Path, help="JSON object overriding the defaults")
     rig.add_argument("--formulation", choices=tuple(_FORMULATIONS), help="override the formulation")
     rig.set_defaults(func=_rig)
@@ -101,6 +108,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     laws.add_argument("--grid", type=int, default=11, help="grid points per axis (default 11)")
     laws.add_argument("--periods", type=int, default=30, help="swing periods (default 30)")
     laws.add_argument("--no-rig", action="store_true", help="skip the tick-level rig comparison")
+    laws.add_argument("--plant", type=Path, metavar="PLANT.json",
+                      help="a fitted plant: the box becomes --draws plants from its uncertainty, "
+                           "the rig this plant")
+    laws.add_argument("--draws", type=int, default=DEFAULT_DRAWS,
+                      help=f"plants drawn from --plant (default {DEFAULT_DRAWS})")
+    laws.add_argument("--draw-seed", type=int, default=1, help="seed of the draws (default 1)")
     laws.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     laws.set_defaults(func=_laws)
 
@@ -257,10 +270,16 @@ def _sweep(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
     params = _params(args)
+    if args.plant is not None and args.bounds != "params":
+        raise UserError(f"--bounds {args.bounds} measures the paper's box, not the fitted plant's "
+                        "draws: use --bounds params with --plant")
     if args.bounds in ("box", "box-c"):
         box = box_bounds(params, energy_mass=args.energy_mass, engine=args.engine)
         params = with_bounds(params, box, offsets=args.bounds == "box-c")
-    plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
+    if args.plant is not None:
+        plants = _fitted_draws(args.plant, args.monte_carlo or DEFAULT_DRAWS, args.mc_seed)
+    else:
+        plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
     spec = SweepSpec(params, plants, laws=laws, start_errors=starts, seeds=tuple(range(args.seeds)),
                      noise_sd=args.noise, periods=args.periods, energy_mass=args.energy_mass)
     if args.format == "parquet":
@@ -298,11 +317,25 @@ def _laws(args: argparse.Namespace) -> int:
         raise UserError("--grid must be at least 2 and --periods at least 11")
     if args.workers is not None and args.workers < 1:
         raise UserError("--workers must be at least 1")
+    if args.draws < 1:
+        raise UserError("--draws must be at least 1")
+    plants = plant = None
+    if args.plant is not None:
+        plants = _fitted_draws(args.plant, args.draws, args.draw_seed)
+        plant = _fitted_plant(args.plant)
     out = output_dir(args.out, "laws")  # a new folder: an earlier laws.md is never overwritten
-    table, figures = compare(out, args.grid, args.periods, workers=args.workers)
-    text = ["# Control laws compared (legswing sim laws)", "", "## Event level, the box", "", table, ""]
+    table, figures = compare(out, args.grid, args.periods, workers=args.workers, plants=plants)
+    box = "the box" if plants is None else f"{len(plants)} plants drawn from {args.plant}"
+    text = ["# Control laws compared (legswing sim laws)", "", f"## Event level, {box}", "", table, ""]
     if not args.no_rig:
-        text += ["## Tick level, the bench rig", "", format_rig_rows(compare_rig(workers=args.workers)), ""]
+        from legswing.host.twin.rig_sim import RigSimError, run_sih_trial
+
+        try:
+            rig_rows = compare_rig(run_sih_trial, workers=args.workers, plant=plant)
+        except RigSimError as exc:
+            raise UserError(f"--plant {args.plant}: {exc}") from None
+        where = "the bench rig" if plant is None else f"the plant of {args.plant}"
+        text += [f"## Tick level (SIH), {where}", "", format_rig_rows(rig_rows), ""]
     report = output_file(out / "laws.md")
     report.write_text("\n".join(text))
     print("\n".join(text))
@@ -310,16 +343,57 @@ def _laws(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fitted_plant(path: Path) -> Any:
+    """The fitted plant's values (PlantParameters); UserError if it cannot be simulated."""
+    from legswing.sim.plant_model import PlantFileError, read_plant_json
+
+    try:
+        return read_plant_json(path).parameters_or_error()
+    except PlantFileError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"cannot read {path}: {exc.strerror}") from None
+
+
+def _fitted_draws(path: Path, n: int, seed: int) -> Any:
+    """Plants (sweep_grid.Plants) drawn from the fit at ``path``; UserError if impossible."""
+    from legswing.sim.plant_model import PlantFileError, read_plant_json
+    from legswing.sim.sweep_grid import fitted_draws
+
+    try:
+        return fitted_draws(read_plant_json(path), n, seed)
+    except PlantFileError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        raise UserError(f"cannot read {path}: {exc.strerror}") from None
+    except ValueError as exc:
+        raise UserError(f"--plant {path}: {exc}") from None
+
+
 def _rig(args: argparse.Namespace) -> int:
+    from legswing.host.twin.rig_sim import RigSimError, run_sih_trial
     from legswing.sim.plant import RigConfig
     from legswing.sim.rig import RIG_MASSES, RigSetup, plot_rig, run_rig, summarize
 
     _positive(args.duration, "--duration")
     if args.seeds < 2:
         raise UserError("--seeds must be at least 2 (a standard deviation needs two trials)")
-    setup = RigSetup(rig=RigConfig(springs=args.springs), base=_params(args), duration_s=args.duration)
+    if args.workers is not None and args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    if args.plant is not None and args.springs:
+        raise UserError("--springs and --plant: a fitted plant has its own stiffness")
+    plant = _fitted_plant(args.plant) if args.plant is not None else None
+    setup = RigSetup(rig=RigConfig(springs=args.springs), base=_params(args), duration_s=args.duration,
+                     plant=plant, plant_label=f"plant {args.plant.name}" if args.plant else "")
+    if plant is not None:
+        try:
+            from legswing.host.twin.rig_sim import sih_pendulum
+
+            sih_pendulum(plant)  # before the trials: a term the SIH plant lacks is one line now
+        except RigSimError as exc:
+            raise UserError(f"--plant {args.plant}: {exc}") from None
     out = output_dir(args.out, "rig")  # before the computing: a bad --out fails now
-    trials = run_rig(setup, RIG_MASSES, tuple(range(args.seeds)), workers=args.workers)
+    trials = run_rig(setup, run_sih_trial, RIG_MASSES, tuple(range(args.seeds)), workers=args.workers)
     summary = summarize(trials)
     paths = plot_rig(trials, out)
     (out / "rig_summary.json").write_text(json.dumps(summary, indent=1) + "\n")

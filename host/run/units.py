@@ -70,6 +70,9 @@ UNITS: dict[str, str] = {
     "plant": "-",
     "m": "kg",
     "c": "N*m*s/rad",
+    "inertia": "kg*m^2",  # plants drawn from a fit (sim/plant_draws.py)
+    "gravity_moment": "N*m",
+    "stiffness": "N*m/rad",
     "start_error": "-",  # relative to z0
     "seed": "-",
     "law": "-",
