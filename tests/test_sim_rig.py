@@ -15,6 +15,7 @@ from legswing.host.twin.sih_setup import pack_setup
 from legswing.host.twin.twin import TwinOptions, build_setup, run_twin
 from legswing.host.wire import codec as P
 from legswing.host.wire.bulk import BulkFrameDecoder
+from legswing.sim.law_compare import compare_rig, format_rig_rows, rig_settings
 from legswing.sim.motor import MotorConfig, joint_torque
 from legswing.sim.plant_draws import covariance, draw_plants
 from legswing.sim.plant_model import (
@@ -182,6 +183,22 @@ def test_sweep_with_a_fitted_plant(tmp_path: Path, capsys: pytest.CaptureFixture
     header, *rows = (folder / "sweep.csv").read_text().splitlines()
     assert "inertia" in header.split(",") and len(rows) == 6
     assert "1Mo-1Me-1Ad adaptive" in capsys.readouterr().out
+
+
+def test_laws_with_a_fitted_plant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The box becomes draws from the fit (no grid: no heat maps); the rig becomes the fitted plant."""
+    path = _plant_file(tmp_path, inertia={"value": 1.889, "sd": 0.05},  # near the paper's plant
+                       gravity_moment={"value": 18.53, "sd": 0.5}, viscous={"value": 0.0889, "sd": 0.03})
+    argv = ["sim", "laws", "--plant", str(path), "--draws", "2", "--periods", "11", "--no-rig",
+            "--workers", "1", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    [folder] = tmp_path.glob("laws-*")
+    assert f"## Event level, 2 plants drawn from {path}" in (folder / "laws.md").read_text()
+    assert not list(folder.glob("*.png"))
+    plant = read_plant_json(_plant_file(tmp_path)).parameters_or_error()  # a rig-like plant
+    rows = compare_rig(run_sih_trial, seeds=(0,), duration=5.0, workers=1, plant=plant)
+    assert len(rows) == len(rig_settings()) and {r.case for r in rows} == {"fitted plant"}
+    assert "| gradient (paper rig) | fitted plant | 1 |" in format_rig_rows(rows)
 
 
 def _one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:

@@ -339,7 +339,7 @@ def _laws(args: argparse.Namespace) -> int:
     report = output_file(out / "laws.md")
     report.write_text("\n".join(text))
     print("\n".join(text))
-    print(f"wrote {report} and {', '.join(str(f) for f in figures)}")
+    print(f"wrote {', '.join(str(f) for f in [report, *figures])}")
     return 0
 
 
