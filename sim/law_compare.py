@@ -31,7 +31,6 @@ import numpy as np
 
 from legswing.sim.imu import crossing_noise_factor
 from legswing.sim.law_preset import COMPARE_PRESETS, FAMILIES, SENSOR_KF, LawFamily, LawPreset
-from legswing.sim.plant_model import PlantParameters
 from legswing.sim.reference.params import Params
 from legswing.sim.rig import (  # b <= 1 holds the rig's b
     RIG_B_HI,
@@ -273,27 +272,29 @@ def rig_settings() -> list[tuple[str, dict[str, float]]]:
 
 
 def _rig_trial(job: tuple[RigTrialRunner, str, dict[str, float], float, int, float,
-                          PlantParameters | None]) -> tuple[str, float, RigTrial]:
-    runner, label, values, mass, seed, duration, plant = job
-    setup = RigSetup(duration_s=duration, overrides=tuple(values.items()), plant=plant)
+                          RigSetup]) -> tuple[str, float, RigTrial]:
+    runner, label, values, mass, seed, duration, base = job
+    setup = dataclasses.replace(base, duration_s=duration, overrides=tuple(values.items()))
     return label, mass, runner(setup, mass, seed, True)
 
 
 def compare_rig(runner: RigTrialRunner, masses: tuple[float, ...] = (0.3, 0.5),
                 seeds: tuple[int, ...] = SEEDS, duration: float = 30.0, workers: int | None = None,
-                plant: PlantParameters | None = None) -> list[RigRow]:
-    """Every rig setting on the rig's added masses, or on one fitted ``plant``.
+                base: RigSetup | None = None) -> list[RigRow]:
+    """Every rig setting on the rig's added masses, or on ``base.plant`` (a fitted plant).
 
-    ``runner`` runs a trial (legswing.host.twin.rig_sim.run_sih_trial: the SIH stack).
+    ``runner`` runs a trial (legswing.host.twin.rig_sim.run_sih_trial: the SIH stack);
+    each setting's values go over ``base`` (default: RigSetup()).
     """
     from concurrent.futures import ProcessPoolExecutor
 
     from legswing.sim.motor import MotorConfig
 
+    base = base if base is not None else RigSetup()
     limit = MotorConfig().joint_limit()
-    if plant is not None:
+    if base.plant is not None:
         masses = (0.0,)
-    jobs = [(runner, label, values, m, s, duration, plant) for label, values in rig_settings()
+    jobs = [(runner, label, values, m, s, duration, base) for label, values in rig_settings()
             for m in masses for s in seeds]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         trials = list(pool.map(_rig_trial, jobs))

@@ -29,7 +29,7 @@ import numpy as np
 from legswing.sim.imu import ImuConfig
 from legswing.sim.motor import MotorConfig
 from legswing.sim.plant import RigConfig
-from legswing.sim.plant_model import PlantParameters
+from legswing.sim.plant_model import DEFAULT_COULOMB_SMOOTHING, PlantParameters
 from legswing.sim.pool import process_pool
 from legswing.sim.reference.params import Params, Perf, Variant, default_params, validate
 
@@ -100,6 +100,8 @@ class RigSetup:
     overrides: tuple[tuple[str, float], ...] = ()  # applied over rig_params (a law's values)
     plant: PlantParameters | None = None  # a fitted plant instead of rig + added mass
     plant_label: str = "fitted plant"  # its name in the tables and figures
+    initial: tuple[float, float] = (0.0, 0.0)  # theta (rad), omega (rad/s): at rest
+    coulomb_smoothing: float = DEFAULT_COULOMB_SMOOTHING  # eps of the plant's tanh(theta'/eps) (rad/s)
 
 
 # Runs one trial: (setup, added mass, seed, adaptive) -> RigTrial. A
@@ -111,8 +113,7 @@ def rig_plant(setup: RigSetup, added_mass: float) -> PlantParameters:
     """The plant of a trial: ``setup.plant``, else the bar with ``added_mass``."""
     if setup.plant is not None:
         return setup.plant
-    p = dataclasses.replace(setup.rig, added_mass=added_mass).pendulum()
-    return PlantParameters(p.inertia, p.gravity_moment, p.damping, stiffness=p.stiffness)
+    return PlantParameters.of_pendulum(dataclasses.replace(setup.rig, added_mass=added_mass).pendulum())
 
 
 def trial_params(setup: RigSetup, adaptive: bool) -> Params:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +12,16 @@ import pytest
 
 from legswing.host.cli.main import main
 from legswing.host.run.folder import RAW_NAME
-from legswing.host.twin.rig_sim import drive_sih, frame_last_tick, rig_block, run_sih_trial
-from legswing.host.twin.sih_setup import pack_setup
+from legswing.host.twin.backends import sih_block
+from legswing.host.twin.rig_sim import (
+    RigSimError,
+    drive_sih,
+    fitted_plant,
+    frame_last_tick,
+    rig_block,
+    run_sih_trial,
+)
+from legswing.host.twin.sih_setup import FORMAT
 from legswing.host.twin.twin import TwinOptions, build_setup, run_twin
 from legswing.host.wire import codec as P
 from legswing.host.wire.bulk import BulkFrameDecoder
@@ -91,18 +101,22 @@ def _trial_part(messages: list[P.Telemetry] | list[P.Message], start: int, end: 
             for m in messages if isinstance(m, P.Telemetry) and start <= frame_last_tick(m.t_us) <= end]
 
 
-def test_sim_rig_on_the_sih_stack_is_the_twins_trial(tmp_path: Path) -> None:
+@pytest.mark.parametrize("plant", ["rig", "plant.json"])
+def test_sim_rig_on_the_sih_stack_is_the_twins_trial(plant: str, tmp_path: Path) -> None:
     """The same setup block, parameters and Start tick: the twin's recorded telemetry
-    (through the pty and `legswing log`) and drive_sih's are the same, decision for decision."""
-    opts = TwinOptions(plant="rig", swings=3, seed=5)
-    res = run_twin(opts, tmp_path)
+    (through the pty and `legswing log`) and drive_sih's are the same, decision for decision.
+    Also for a fitted plant with every term of the model (Coulomb, offset, delay)."""
+    if plant == "plant.json":
+        plant = str(_plant_file(tmp_path, coulomb={"value": 0.01}, angle_offset={"value": 0.02},
+                                torque_delay={"value": 0.004}))
+    opts = TwinOptions(plant=plant, swings=3, seed=5)
+    res = run_twin(opts, tmp_path / "twin")
     recorded = _device_messages((res.run / RAW_NAME).read_bytes())
     acks = [m for m in recorded if isinstance(m, P.Ack) and m.status == P.CommandStatus.OK]
     start = frame_last_tick(next(m for m in acks if m.req_type == P.Start.TYPE).t_us)
     stop = frame_last_tick(next(m for m in acks if m.req_type == P.Stop.TYPE).t_us)
     setup = build_setup(opts)
-    block = pack_setup(setup.pendulum, setup.initial, setup.imu, setup.firmware_config, setup.one_way)
-    ours = drive_sih(block, setup.params, stop - start, start_tick=start)
+    ours = drive_sih(sih_block(setup), setup.params, stop - start, start_tick=start)
     twin_part = _trial_part(recorded, start, stop - 1)
     assert len(twin_part) > 500 and ours.decisions  # seconds of swinging, with crossings
     assert _trial_part(list(ours.telemetry()), start, stop - 1) == twin_part
@@ -166,12 +180,25 @@ def test_sweep_draws_carry_the_whole_pendulum(tmp_path: Path) -> None:
 
 
 def test_sim_rig_with_a_fitted_plant_runs_that_plant(tmp_path: Path) -> None:
-    plant = read_plant_json(_plant_file(tmp_path)).parameters_or_error()
-    setup = RigSetup(duration_s=3.0, plant=plant, plant_label="plant P")
+    """Every term of the fitted model reaches the SIH plant, which starts at the plant's rest angle."""
+    path = _plant_file(tmp_path, coulomb={"value": 0.01}, angle_offset={"value": 0.02},
+                       torque_delay={"value": 0.004})
+    plant, initial, eps = fitted_plant(str(path))
+    assert initial[0] == pytest.approx(0.02) and initial[1] == 0.0  # no springs: it hangs at theta0
+    setup = RigSetup(duration_s=3.0, plant=plant, plant_label="plant P", initial=initial,
+                     coulomb_smoothing=eps)
     trial = run_sih_trial(setup, 0.0, seed=0, adaptive=True)
     assert trial.label == "plant P" and len(trial.error_pct) >= 2
-    bar = dataclasses.replace(setup, plant=None)
-    assert rig_block(setup, 0.5, 0) != rig_block(bar, 0.5, 0)  # the fitted I, G, c reach the block
+    fields = struct.unpack(FORMAT, rig_block(setup, 0.0, 0))
+    assert fields[4:8] == (0.17, 3.4, 0.02, 0.0)  # I, G, c, k (setup_block.hpp's order)
+    assert fields[8] == initial[0]
+    # tau_c, eps, theta0, d, the motor's limit
+    assert fields[-5:] == (0.01, 0.05, 0.02, 0.004, MotorConfig().motor_torque_limit)
+    # hanging outside the start rule's theta_arm (0.05 rad), the core never pulses: one line
+    far = _plant_file(tmp_path, angle_offset={"value": 0.2})
+    with pytest.raises(RigSimError, match="theta_arm"):
+        far_plant, far_initial, _ = fitted_plant(str(far))
+        run_sih_trial(dataclasses.replace(setup, plant=far_plant, initial=far_initial), 0.0, 0, True)
 
 
 def test_sweep_with_a_fitted_plant(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -196,7 +223,7 @@ def test_laws_with_a_fitted_plant(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert f"## Event level, 2 plants drawn from {path}" in (folder / "laws.md").read_text()
     assert not list(folder.glob("*.png"))
     plant = read_plant_json(_plant_file(tmp_path)).parameters_or_error()  # a rig-like plant
-    rows = compare_rig(run_sih_trial, seeds=(0,), duration=5.0, workers=1, plant=plant)
+    rows = compare_rig(run_sih_trial, seeds=(0,), duration=5.0, workers=1, base=RigSetup(plant=plant))
     assert len(rows) == len(rig_settings()) and {r.case for r in rows} == {"fitted plant"}
     assert "| gradient (paper rig) | fitted plant | 1 |" in format_rig_rows(rows)
 
@@ -211,8 +238,15 @@ def _one_line_exit_2(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str
 def test_fitted_plant_mistakes_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = ["--out", str(tmp_path / "o")]
     coulomb = str(_plant_file(tmp_path, coulomb={"value": 0.01, "sd": 0.002}))
-    assert "cannot read" in _one_line_exit_2(["sim", "rig", "--plant", str(tmp_path / "none.json"), *out],
-                                             capsys)
+    assert "no such file" in _one_line_exit_2(["sim", "rig", "--plant", str(tmp_path / "none.json"), *out],
+                                              capsys)
+    other_unit = tmp_path / "volts.json"
+    doc = json.loads(Path(coulomb).read_text())
+    doc["torque_unit"] = "V"
+    for entry in doc["parameters"].values():
+        entry["unit"] = entry["unit"].replace("N*m", "V")
+    other_unit.write_text(json.dumps(doc))
+    assert "not N*m" in _one_line_exit_2(["sim", "rig", "--plant", str(other_unit), *out], capsys)
     assert "coulomb" in _one_line_exit_2(["sim", "sweep", "--plant", coulomb, *out], capsys)
     assert "--bounds box" in _one_line_exit_2(
         ["sim", "sweep", "--plant", str(_plant_file(tmp_path)), "--bounds", "box", *out], capsys)

@@ -319,22 +319,24 @@ def _laws(args: argparse.Namespace) -> int:
         raise UserError("--workers must be at least 1")
     if args.draws < 1:
         raise UserError("--draws must be at least 1")
-    plants = plant = None
+    plants = None
+    fitted: dict[str, Any] = {}
     if args.plant is not None:
         plants = _fitted_draws(args.plant, args.draws, args.draw_seed)
-        plant = _fitted_plant(args.plant)
+        fitted = _fitted_rig_plant(args.plant)
     out = output_dir(args.out, "laws")  # a new folder: an earlier laws.md is never overwritten
     table, figures = compare(out, args.grid, args.periods, workers=args.workers, plants=plants)
     box = "the box" if plants is None else f"{len(plants)} plants drawn from {args.plant}"
     text = ["# Control laws compared (legswing sim laws)", "", f"## Event level, {box}", "", table, ""]
     if not args.no_rig:
         from legswing.host.twin.rig_sim import RigSimError, run_sih_trial
+        from legswing.sim.rig import RigSetup
 
         try:
-            rig_rows = compare_rig(run_sih_trial, workers=args.workers, plant=plant)
+            rig_rows = compare_rig(run_sih_trial, workers=args.workers, base=RigSetup(**fitted))
         except RigSimError as exc:
             raise UserError(f"--plant {args.plant}: {exc}") from None
-        where = "the bench rig" if plant is None else f"the plant of {args.plant}"
+        where = "the bench rig" if not fitted else f"the plant of {args.plant}"
         text += [f"## Tick level (SIH), {where}", "", format_rig_rows(rig_rows), ""]
     report = output_file(out / "laws.md")
     report.write_text("\n".join(text))
@@ -343,16 +345,18 @@ def _laws(args: argparse.Namespace) -> int:
     return 0
 
 
-def _fitted_plant(path: Path) -> Any:
-    """The fitted plant's values (PlantParameters); UserError if it cannot be simulated."""
-    from legswing.sim.plant_model import PlantFileError, read_plant_json
+def _fitted_rig_plant(path: Path) -> dict[str, Any]:
+    """RigSetup's fields for a plant.json, read and checked as `twin --plant` does."""
+    from legswing.host.twin.rig_sim import RigSimError, fitted_plant
 
+    if not path.is_file():  # not the twin's named plants either: a file or nothing
+        raise UserError(f"--plant {path}: no such file (`legswing fit` writes a plant.json)")
     try:
-        return read_plant_json(path).parameters_or_error()
-    except PlantFileError as exc:
+        plant, initial, eps = fitted_plant(str(path))
+    except RigSimError as exc:
         raise UserError(str(exc)) from None
-    except OSError as exc:
-        raise UserError(f"cannot read {path}: {exc.strerror}") from None
+    return {"plant": plant, "plant_label": f"plant {path.name}", "initial": initial,
+            "coulomb_smoothing": eps}
 
 
 def _fitted_draws(path: Path, n: int, seed: int) -> Any:
@@ -382,18 +386,14 @@ def _rig(args: argparse.Namespace) -> int:
         raise UserError("--workers must be at least 1")
     if args.plant is not None and args.springs:
         raise UserError("--springs and --plant: a fitted plant has its own stiffness")
-    plant = _fitted_plant(args.plant) if args.plant is not None else None
-    setup = RigSetup(rig=RigConfig(springs=args.springs), base=_params(args), duration_s=args.duration,
-                     plant=plant, plant_label=f"plant {args.plant.name}" if args.plant else "")
-    if plant is not None:
-        try:
-            from legswing.host.twin.rig_sim import sih_pendulum
-
-            sih_pendulum(plant)  # before the trials: a term the SIH plant lacks is one line now
-        except RigSimError as exc:
-            raise UserError(f"--plant {args.plant}: {exc}") from None
+    setup = RigSetup(rig=RigConfig(springs=args.springs), base=_params(args), duration_s=args.duration)
+    if args.plant is not None:
+        setup = dataclasses.replace(setup, **_fitted_rig_plant(args.plant))
     out = output_dir(args.out, "rig")  # before the computing: a bad --out fails now
-    trials = run_rig(setup, run_sih_trial, RIG_MASSES, tuple(range(args.seeds)), workers=args.workers)
+    try:
+        trials = run_rig(setup, run_sih_trial, RIG_MASSES, tuple(range(args.seeds)), workers=args.workers)
+    except RigSimError as exc:
+        raise UserError(f"sim rig: {exc}") from None
     summary = summarize(trials)
     paths = plot_rig(trials, out)
     (out / "rig_summary.json").write_text(json.dumps(summary, indent=1) + "\n")

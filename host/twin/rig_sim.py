@@ -18,11 +18,11 @@ import math
 from dataclasses import dataclass
 
 from legswing.host.device.param_plan import plan_changes
+from legswing.host.twin.options import TwinError, TwinOptions, build_setup
 from legswing.host.twin.sih_setup import pack_setup
 from legswing.host.wire import codec as P
 from legswing.host.wire.bulk import BulkFrameDecoder
 from legswing.sim.motor import MotorConfig
-from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant_model import PlantParameters
 from legswing.sim.reference.params import Params, params_from_values
 from legswing.sim.rig import RigSetup, RigTrial, rig_plant, trial_from_events, trial_params
@@ -34,8 +34,6 @@ START_TICK = 1000
 # A trial's ticks stay below the device clock's wrap (2^32 us, 71 min), so
 # every frame's t_us names one tick.
 MAX_TRIAL_TICKS = 4_000_000
-# Terms of the fitted model the SIH plant of this build does not simulate.
-SIH_MISSING_TERMS = ("coulomb", "angle_offset", "torque_delay")
 
 
 class RigSimError(ValueError):
@@ -126,13 +124,17 @@ def drive_sih(block: bytes, params: Params, ticks: int, start_tick: int = START_
     return SihTrialRun(start_tick, messages, decisions)
 
 
-def sih_pendulum(plant: PlantParameters) -> Pendulum:
-    """The SIH plant of this build: I, G, c, k (RigSimError for a term it lacks)."""
-    present = [t for t in SIH_MISSING_TERMS if getattr(plant, t) != 0.0]
-    if present:
-        raise RigSimError(f"the SIH plant of this build simulates I, G, c and k only; "
-                          f"this plant has {', '.join(present)} (not zero)")
-    return Pendulum(plant.inertia, plant.gravity_moment, plant.viscous, plant.stiffness)
+def fitted_plant(path: str) -> tuple[PlantParameters, tuple[float, float], float]:
+    """A plant.json as `twin --plant PLANT.json` reads it, with the twin's checks:
+    the plant, its rest state (theta at rest, 0) and its Coulomb smoothing.
+
+    RigSimError (one line) when the twin would refuse it.
+    """
+    try:
+        setup = build_setup(TwinOptions(plant=path))
+    except TwinError as exc:
+        raise RigSimError(str(exc)) from None
+    return setup.plant, setup.initial, setup.coulomb_smoothing
 
 
 def drive_config(motor: MotorConfig) -> dict[str, float]:
@@ -147,9 +149,13 @@ def drive_config(motor: MotorConfig) -> dict[str, float]:
 
 def rig_block(setup: RigSetup, added_mass: float, seed: int) -> bytes:
     """The setup block of one trial: the rig (or setup.plant) at rest, the IMU seeded."""
-    pendulum = sih_pendulum(rig_plant(setup, added_mass))
     imu = dataclasses.replace(setup.imu, seed=seed)
-    return pack_setup(pendulum, (0.0, 0.0), imu, drive_config(setup.motor), setup.motor.one_way)
+    try:
+        return pack_setup(rig_plant(setup, added_mass), setup.initial, imu, drive_config(setup.motor),
+                          setup.motor.one_way, coulomb_smoothing=setup.coulomb_smoothing,
+                          motor_limit=setup.motor.motor_torque_limit)
+    except ValueError as exc:  # a torque delay beyond the simulated drive's
+        raise RigSimError(str(exc)) from None
 
 
 def run_sih_trial(setup: RigSetup, added_mass: float, seed: int, adaptive: bool) -> RigTrial:
@@ -160,6 +166,11 @@ def run_sih_trial(setup: RigSetup, added_mass: float, seed: int, adaptive: bool)
         raise RigSimError(f"the trial's duration must be at least 1 ms, got {setup.duration_s}")
     run = drive_sih(rig_block(setup, added_mass, seed), params, ticks)
     acted = [(tick, d) for tick, d in run.decisions if d.acted]
+    if not acted:
+        raise RigSimError(
+            f"the core set no pulse in {setup.duration_s:g} s: the plant starts at theta = "
+            f"{setup.initial[0]:.3g} rad and the start rule needs |theta| <= theta_arm = "
+            f"{params.theta_arm:g} rad")
     return trial_from_events(
         setup, added_mass, seed, adaptive, params,
         z=[d.z for _, d in acted], torque=[d.u_applied for _, d in acted],
