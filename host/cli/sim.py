@@ -397,9 +397,10 @@ def _rig(args: argparse.Namespace) -> int:
     summary = summarize(trials)
     paths = plot_rig(trials, out)
     (out / "rig_summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    print(f"{'case':22} {'mean |error| last 10 swings':>28} {'torque sd':>10}  a/b at the end")
+    width = max(22, *(len(key) for key in summary))
+    print(f"{'case':{width}} {'mean |error| last 10 swings':>28} {'torque sd':>10}  a/b at the end")
     for key, entry in summary.items():
         gains = " ".join(f"{g:.2f}" for g in entry["gain_final"])
-        print(f"{key:22} {entry['tail_abs_error_pct']:>27.2f}% {entry['tail_torque_sd']:>10.3f}  {gains}")
+        print(f"{key:{width}} {entry['tail_abs_error_pct']:>27.2f}% {entry['tail_torque_sd']:>10.3f}  {gains}")
     print("wrote " + ", ".join(str(p) for p in paths) + f", {out / 'rig_summary.json'}")
     return 0
