@@ -22,6 +22,11 @@ datasheet evidence):
 
 Each fresh sample is the sensor's output ``latency_ticks`` ago plus seeded
 Gaussian noise: the same seed gives the same stream.
+
+The rig's trials (`sim rig`) and the twin run legswing_sih's C++ IMU model;
+this one stays as its reference (tests/test_sih.py compares them), as the
+reference tick loop's sensor (sim/tick_loop.py) and for the gravity model
+the C++ one lacks (bench/bench_imu.py).
 """
 
 from __future__ import annotations

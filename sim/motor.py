@@ -45,7 +45,9 @@ def joint_torque(config: MotorConfig, u_joint_cmd: float) -> float:
 
 
 class MotorModel:
-    """Stateless wrapper for the twin: ``MotorModel(cfg).apply(u) -> joint N*m``."""
+    """Stateless wrapper for the reference tick loop: ``MotorModel(cfg).apply(u) -> joint N*m``.
+
+    The rig's trials and the twin use the SIH drive (legswing_plant's tick plant) instead."""
 
     def __init__(self, config: MotorConfig | None = None) -> None:
         self.config = config if config is not None else MotorConfig()
