@@ -23,10 +23,12 @@ datasheet evidence):
 Each fresh sample is the sensor's output ``latency_ticks`` ago plus seeded
 Gaussian noise: the same seed gives the same stream.
 
-The rig's trials (`sim rig`) and the twin run legswing_sih's C++ IMU model;
-this one stays as its reference (tests/test_sih.py compares them), as the
-reference tick loop's sensor (sim/tick_loop.py) and for the gravity model
-the C++ one lacks (bench/bench_imu.py).
+The reference of the SIH IMU model (firmware/lib/legswing_sih, imu_model.hpp),
+which every twin target runs: the same steps in the same order with its own
+noise stream (tests/test_sih.py holds them equal without noise). This one
+stays for the Python tick loop, the golden traces' input streams and the
+gravity-reference study (``gravity_tau_s``, docs/bno055.md), which the C++
+model does not port.
 """
 
 from __future__ import annotations
