@@ -48,6 +48,13 @@ from legswing.sim.plant_model import (
     PlantParameters,
     simulate_windows,
 )
+from legswing.sim.plant_whiteness import (
+    WHITENESS_STEP_S,
+    WINDOW_P_MIN,
+    ljung_box_p,
+    not_white,
+    without_start_error,
+)
 
 # Terms that may be zero in a plant; I and G never are.
 OPTIONAL_TERMS: tuple[str, ...] = ("viscous", "coulomb", "angle_offset", "torque_delay", "stiffness")
@@ -87,6 +94,9 @@ class FitOptions:
     drop_terms_without_effect: bool = True  # refit with them held at zero
     left_out: frozenset[tuple[str, int]] = frozenset()  # windows (recording, start sample) not fitted
     outlier_factor: float = 5.0  # a window this many times the median window RMS is left out
+    max_retime_s: float = 0.01  # torque logged up to this late is re-timed (at least one sample)
+    torque_limit: float | None = None  # the drive's limit: a recorded torque beyond it is clipped
+    unstable_gain: float = 10.0  # a window that grows a start-state error this much is left out
 
 
 @dataclass
@@ -105,6 +115,11 @@ class FitResult:
     nfev: int
     windows_left_out: list[tuple[str, int]] = field(default_factory=list)  # (recording, start sample)
     sd_inflation: float = 1.0  # variance factor for the residuals' correlation along a window
+    windows_unstable: list[tuple[str, int]] = field(default_factory=list)  # open loop cannot follow
+    torque_retimed_s: float = 0.0  # the recorded torque was moved this much earlier (logged late)
+    torque_clipped_samples: int = 0  # samples beyond FitOptions.torque_limit, clipped to it
+    windows_not_white: int = 0  # windows whose residuals fail the whiteness test
+    residuals_white: bool = True  # False: the model leaves structure in the residuals (plant_whiteness)
 
     def values(self) -> dict[str, float | None]:
         """The values for plant.json: None where not identified."""
@@ -142,29 +157,8 @@ def _regressors(theta: np.ndarray, omega: np.ndarray, eps: float) -> np.ndarray:
 
 def equation_error(recs: Sequence[Recording], opts: FitOptions) -> tuple[PlantParameters, float]:
     """The linear start and how much of the torque's variance the state does not explain."""
-    eps = opts.coulomb_smoothing
-    rows_x, rows_u, rows_a = [], [], []
     max_shift = max(0, int(opts.max_delay_s / recs[0].dt))
-    edge = max_shift + int(opts.derivative_s / recs[0].dt) + 1
-    for rec in recs:
-        omega, alpha = _smoothed(rec, opts.derivative_s)
-        sl = slice(edge, len(rec.theta) - edge)
-        rows_x.append(_regressors(rec.theta[sl], omega[sl], eps))
-        rows_a.append(alpha[sl])
-        rows_u.append(np.stack([np.roll(rec.torque, m)[sl] for m in range(max_shift + 1)]))
-    x = np.vstack(rows_x)
-    a = np.concatenate(rows_a)
-    u_all = np.concatenate(rows_u, axis=1)
-    best: tuple[float, int, np.ndarray] | None = None
-    for m in range(u_all.shape[0]):
-        design = np.column_stack([u_all[m], x])
-        beta, *_ = np.linalg.lstsq(design, a, rcond=None)
-        sse = float(np.sum((design @ beta - a) ** 2))
-        if best is None or sse < best[0]:
-            best = (sse, m, beta)
-    assert best is not None
-    _, shift, beta = best
-    u = u_all[shift]
+    shift, beta, u, x = _shift_regression(recs, opts, range(max_shift + 1))
     # the torque's own part: what of u the state regressors cannot explain
     x1 = np.column_stack([x, np.ones(len(u))])
     g, *_ = np.linalg.lstsq(x1, u, rcond=None)
@@ -182,6 +176,68 @@ def equation_error(recs: Sequence[Recording], opts: FitOptions) -> tuple[PlantPa
         torque_delay=shift * recs[0].dt,
         stiffness=float(-b[4]),
     ), independence
+
+
+def _shift_regression(recs: Sequence[Recording], opts: FitOptions,
+                      shifts: Sequence[int]) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """theta'' regressed on the torque shifted by each of ``shifts`` samples and the state.
+
+    Returns the best shift (smallest residual), its coefficients [u, state...],
+    the torque so shifted and the state regressors. A negative shift moves
+    the torque earlier: a torque logged that many samples late.
+    """
+    eps = opts.coulomb_smoothing
+    rows_x, rows_u, rows_a = [], [], []
+    reach = max(abs(m) for m in shifts)
+    edge = reach + int(opts.derivative_s / recs[0].dt) + 1
+    for rec in recs:
+        omega, alpha = _smoothed(rec, opts.derivative_s)
+        sl = slice(edge, len(rec.theta) - edge)
+        rows_x.append(_regressors(rec.theta[sl], omega[sl], eps))
+        rows_a.append(alpha[sl])
+        rows_u.append(np.stack([np.roll(rec.torque, m)[sl] for m in shifts]))
+    x = np.vstack(rows_x)
+    a = np.concatenate(rows_a)
+    u_all = np.concatenate(rows_u, axis=1)
+    best: tuple[float, int, np.ndarray] | None = None
+    for i in range(u_all.shape[0]):
+        design = np.column_stack([u_all[i], x])
+        beta, *_ = np.linalg.lstsq(design, a, rcond=None)
+        sse = float(np.sum((design @ beta - a) ** 2))
+        if best is None or sse < best[0]:
+            best = (sse, i, beta)
+    assert best is not None
+    _, i, beta = best
+    return int(shifts[i]), beta, u_all[i], x
+
+
+def torque_lateness(recs: Sequence[Recording], opts: FitOptions) -> int:
+    """Samples by which the torque was logged late (0 if not): the equation error's best shift.
+
+    A torque logged late acts before the log shows it, a negative delay; d >= 0
+    would then pin d at 0 and move I instead (by tens of % for one sample
+    of a 1 kHz log), so the torque is re-timed by this before the fit.
+    """
+    late = max(1, int(round(opts.max_retime_s / recs[0].dt)))
+    shift, *_ = _shift_regression(recs, opts, range(-late, 1))
+    return -shift
+
+
+def retimed(recs: Sequence[Recording], samples: int) -> list[Recording]:
+    """Each recording's torque moved ``samples`` earlier (the last value held at the end)."""
+    if samples <= 0:
+        return list(recs)
+    return [dataclasses.replace(r, torque=np.concatenate([r.torque[samples:],
+                                                          np.full(samples, r.torque[-1])]))
+            for r in recs]
+
+
+def clipped(recs: Sequence[Recording], limit: float | None) -> tuple[list[Recording], int]:
+    """Torque beyond the drive's ``limit`` clipped to it (what the drive delivered), and how many samples."""
+    if limit is None:
+        return list(recs), 0
+    count = sum(int(np.count_nonzero(np.abs(r.torque) > limit)) for r in recs)
+    return [dataclasses.replace(r, torque=np.clip(r.torque, -limit, limit)) for r in recs], count
 
 
 # ---- stage 2: simulation error -----------------------------------------------------------
@@ -272,7 +328,28 @@ def fit_plant(recs: Sequence[Recording], opts: FitOptions | None = None) -> FitR
     data cannot see only lends its uncertainty to its neighbours (k to G).
     """
     opts = opts or FitOptions()
+    if not recs:
+        raise ValueError("no recording to fit")
+    recs, clipped_samples = clipped(recs, opts.torque_limit)
+    late = torque_lateness(recs, opts)
+    recs = retimed(recs, late)
+    start, _ = equation_error(recs, opts)
+    unstable = unstable_windows(_physical(start), recs, opts)
+    if len(unstable) == len(_windows(recs, opts).start):
+        raise ValueError("no window an open-loop replay can follow (balanced near the top "
+                         "throughout?): record free swings or pulses from the bottom")
+    opts = dataclasses.replace(opts, left_out=opts.left_out | unstable)
+    result = _fit_refined(recs, opts)
+    result.windows_unstable = sorted(unstable)
+    result.torque_retimed_s = late * recs[0].dt
+    result.torque_clipped_samples = clipped_samples
+    return result
+
+
+def _fit_refined(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
+    """The fit, again without the windows it could not follow, again without the terms of no effect."""
     first = _fit_once(recs, opts)
+    first.windows_left_out = sorted(opts.left_out)
     outliers = _outlier_windows(first, recs, opts)
     if outliers:
         opts = dataclasses.replace(opts, left_out=opts.left_out | outliers)
@@ -290,6 +367,50 @@ def fit_plant(recs: Sequence[Recording], opts: FitOptions | None = None) -> FitR
         second.sd[n] = None  # held at zero, not measured
     second.nfev += first.nfev
     return second
+
+
+def _physical(p: PlantParameters) -> PlantParameters:
+    """``p`` with no negative friction (an equation-error start can have some; it would grow errors)."""
+    return dataclasses.replace(p, viscous=max(p.viscous, 0.0), coulomb=max(p.coulomb, 0.0))
+
+
+def _start_sensitivity(q: np.ndarray, win: _Windows, dt: float, eps: float,
+                       delta: float = 1e-4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How a start-state error travels along each window: (W, 2, N+1) for theta and for theta'.
+
+    Column 0 of axis 1: a start angle ``delta`` off; column 1: a start rate
+    ``delta * wn`` off (wn = sqrt(G/I), the same energy). Divided by delta,
+    so a linear oscillator's curves stay within 1. Also returns wn (as an array).
+    """
+    w = len(win.start)
+    wn = math.sqrt(max(abs(q[1] / q[0]), 1e-12))
+    u = win.delayed(q[PARAMETER_NAMES.index("torque_delay")] / dt)
+    th0, om0 = win.theta[:, 0], win.omega[:, 0]
+    th, om = simulate_windows(q, np.concatenate([th0, th0 + delta, th0]),
+                              np.concatenate([om0, om0, om0 + delta * wn]),
+                              np.concatenate([u, u, u]), dt, eps, win.stride)
+    base_t, base_o = th[:w], om[:w]
+    s_th = np.stack([(th[w:2 * w] - base_t) / delta, (th[2 * w:] - base_t) / delta], axis=1)
+    s_om = np.stack([(om[w:2 * w] - base_o) / delta, (om[2 * w:] - base_o) / delta], axis=1)
+    return s_th, s_om, np.array(wn)
+
+
+def unstable_windows(p: PlantParameters, recs: Sequence[Recording],
+                     opts: FitOptions) -> frozenset[tuple[str, int]]:
+    """Windows an open-loop replay cannot follow: a start-state error grows ``unstable_gain`` times.
+
+    Near the top a pendulum diverges as exp(t sqrt(G/I)) (x55 over 1 s for
+    G/I = 16 s^-2): a recording balanced there by a closed loop is the loop's,
+    not the plant's, to explain; a replay of its torque from a start measured
+    to the sensor's noise ends anywhere. Left out and reported, not fitted.
+    """
+    dt = recs[0].dt
+    win = _windows(recs, opts)
+    s_th, s_om, wn = _start_sensitivity(p.as_array(), win, dt, opts.coulomb_smoothing)
+    gain = np.maximum(np.nanmax(np.abs(s_th), axis=(1, 2)), np.nanmax(np.abs(s_om), axis=(1, 2)) / wn)
+    gain = np.where(np.isfinite(gain), gain, np.inf)
+    return frozenset((recs[int(win.rec_index[j])].name, int(win.start[j]))
+                     for j in np.flatnonzero(gain > opts.unstable_gain))
 
 
 def _outlier_windows(result: FitResult, recs: Sequence[Recording],
@@ -421,12 +542,14 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
                       if n in free and n not in blind and sd[n] is not None
                       and abs(getattr(p, n)) <= 2.0 * float(sd[n] or 0.0)]
     th, om = th_fit[0], om_fit[0]
+    white_p = _whiteness(p, win, th - win.theta, om - win.omega, dt, eps)
     window_rms: list[dict[str, float | int | str]] = []
     for j in range(len(win.start)):
         mj = mask[j]
         if not mj.any():
             continue  # nothing compared in this window
         window_rms.append({
+            "white_p": round(float(white_p[j]), 6),
             "recording": recs[int(win.rec_index[j])].name,
             "start_sample": int(win.start[j]),
             "t0_s": round(float(win.start[j] * dt), 6),
@@ -440,7 +563,32 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
         rms_theta=float(np.sqrt(np.mean((th - win.theta)[mask] ** 2))),
         rms_omega=float(np.sqrt(np.mean((om - win.omega)[mask] ** 2))),
         nfev=int(sol.nfev), sd_inflation=inflation,
+        windows_not_white=int(np.count_nonzero(white_p < WINDOW_P_MIN)),
+        residuals_white=not not_white(int(np.count_nonzero(white_p < WINDOW_P_MIN)),
+                                      int(np.count_nonzero(mask.any(axis=1)))),
     )
+
+
+def _whiteness(p: PlantParameters, win: _Windows, err_th: np.ndarray, err_om: np.ndarray,
+               dt: float, eps: float) -> np.ndarray:
+    """Per window: the smaller Ljung-Box p-value of the theta and theta' residuals (plant_whiteness).
+
+    The start-state error's own curves are projected out first: they are the
+    start's measurement noise, not the model's fault.
+    """
+    s_th, s_om, _ = _start_sensitivity(p.as_array(), win, dt, eps)
+    every = max(1, int(round(WHITENESS_STEP_S / (dt * win.stride))))
+    out = np.ones(len(win.start))
+    for j in range(len(win.start)):
+        k = np.flatnonzero(win.mask[j])
+        if k.size < 8 * every:
+            continue  # too short to say
+        ps = []
+        for err, sens in ((err_th[j], s_th[j]), (err_om[j], s_om[j])):
+            rest = without_start_error(err[k], sens[:, k].T)
+            ps.append(ljung_box_p(rest[::every]))
+        out[j] = min(ps)
+    return out
 
 
 def _correlation_time(err: np.ndarray, mask: np.ndarray, max_lag: int = 200) -> float:
@@ -485,3 +633,21 @@ def predicted_windows(p: PlantParameters, recs: Sequence[Recording],
             po[s : s + win.n + 1 : win.stride] = om[j]
         out.append((rec.name, np.arange(len(rec.theta)) * dt, pt, po))
     return out
+
+
+def as_fitted(result: FitResult, recs: Sequence[Recording], opts: FitOptions) -> list[Recording]:
+    """The recordings as the fit saw them: torque clipped to the limit and re-timed."""
+    out, _ = clipped(recs, opts.torque_limit)
+    return retimed(out, int(round(result.torque_retimed_s / recs[0].dt)))
+
+
+def fit_predictions(result: FitResult, recs: Sequence[Recording],
+                    opts: FitOptions) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`predicted_windows` of the fitted plant on the windows the fit used."""
+    used = dataclasses.replace(opts, left_out=opts.left_out | frozenset(result.windows_left_out))
+    return predicted_windows(result.parameters, as_fitted(result, recs, opts), used)
+
+
+def window_count(recs: Sequence[Recording], opts: FitOptions) -> int:
+    """How many windows of ``opts.window_s`` the recordings hold (those left out not counted)."""
+    return len(_windows(recs, opts).start)

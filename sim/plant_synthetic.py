@@ -60,3 +60,32 @@ def bang_bang_recording(p: PlantParameters, seconds: float, dt: float = 1e-3, se
         th[i + 1], om[i + 1] = a[1], b[1]
     return Recording("bang-bang", dt, th[:-1] + rng.normal(0.0, 1e-3, n),
                      om[:-1] + rng.normal(0.0, 1e-2, n), u)
+
+
+def balanced_recording(p: PlantParameters, seconds: float, dt: float = 1e-3, seed: int = 0,
+                       eps: float = DEFAULT_COULOMB_SMOOTHING) -> Recording:
+    """A closed loop holding ``p`` near the top (PD about theta = pi) under small random pulses.
+
+    The recorded torque is all the plant got (law plus pulses): the model is
+    right, but an open-loop replay from a noisy start cannot follow it.
+    ``p``'s torque delay is not applied (the torque is decided sample by sample).
+    """
+    rng = np.random.default_rng(seed)
+    n = int(round(seconds / dt))
+    kp = 2.0 * p.gravity_moment  # > G: stable about the top
+    kd = 2.0 * np.sqrt(kp * p.inertia)
+    kicks = random_pulses(n, dt, rng, peak=0.1 * p.gravity_moment)
+    th, om = np.empty(n + 1), np.empty(n + 1)
+    th[0], om[0] = np.pi - 0.05, 0.0
+    u = np.empty(n)
+    for i in range(n):
+        u[i] = -kp * (th[i] - np.pi) - kd * om[i] + kicks[i]
+        a, b = simulate(p, th[i], om[i], u[i : i + 1], dt, eps)
+        th[i + 1], om[i + 1] = a[1], b[1]
+    return Recording("balanced", dt, th[:-1] + rng.normal(0.0, 1e-3, n),
+                     om[:-1] + rng.normal(0.0, 1e-2, n), u)
+
+
+def quantised(x: np.ndarray, step: float) -> np.ndarray:
+    """``x`` rounded to multiples of ``step`` (an encoder's count, a driver's torque LSB)."""
+    return np.asarray(np.round(x / step) * step)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legswing.host.analysis.fit import held_torque
+from legswing.host.analysis.fit import CsvColumns, held_torque, read_recording, stale_samples
 from legswing.host.cli.main import main
 from legswing.sim.plant import RigConfig, TickPlant
 from legswing.sim.plant_fit import FitOptions, fit_plant
@@ -24,7 +24,15 @@ from legswing.sim.plant_model import (
     simulate,
     write_plant_json,
 )
-from legswing.sim.plant_synthetic import RIG_LIKE, bang_bang_recording, synthetic_recording
+from legswing.sim.plant_swings import turning_points
+from legswing.sim.plant_synthetic import (
+    RIG_LIKE,
+    balanced_recording,
+    bang_bang_recording,
+    quantised,
+    synthetic_recording,
+)
+from legswing.sim.plant_whiteness import ljung_box_p
 
 DT = 2e-3  # 500 Hz keeps each fit to about a second
 
@@ -160,3 +168,116 @@ def test_cli_errors_are_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFi
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 4 and all(line.startswith("legswing fit: ") for line in err)
     assert "no column 'c'" in err[1]
+
+
+# ---- what real recordings do to a naive fitter (issue 21, Build 2's list) ----------------
+
+SIMPLE = dataclasses.replace(RIG_LIKE, torque_delay=0.0, stiffness=0.0)
+HOLD_K = FitOptions(fixed={"stiffness": 0.0})  # 10 s of small swings cannot tell k from G
+
+
+def _late(rec, samples: int = 1):  # type: ignore[no-untyped-def]
+    """The torque as a recorder that logs it ``samples`` late shows it."""
+    return dataclasses.replace(rec, torque=np.concatenate([np.zeros(samples), rec.torque[:-samples]]))
+
+
+def test_torque_logged_one_sample_late_is_retimed_not_fitted_as_friction() -> None:
+    rec = synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)
+    res = fit_plant([_late(rec)], HOLD_K)
+    # d >= 0 alone pins d at 0 and moves c by +17 % instead (6d6c1be)
+    assert res.torque_retimed_s == pytest.approx(DT)
+    assert res.parameters.viscous == pytest.approx(SIMPLE.viscous, rel=0.05)
+    assert res.parameters.inertia == pytest.approx(SIMPLE.inertia, rel=0.005)
+
+
+def test_drive_limit_clips_recorded_torque_overshoot() -> None:
+    limit = 1.0
+    truth = synthetic_recording(SIMPLE, 10.0, dt=DT, seed=6)  # pulses up to 1.5: the drive gave 1.0
+    delivered = np.clip(truth.torque, -limit, limit)
+    th, om = simulate(SIMPLE, 0.5, 0.0, delivered, DT)
+    rng = np.random.default_rng(6)
+    rec = dataclasses.replace(truth, theta=th[:-1] + rng.normal(0, 1e-3, len(delivered)),
+                              omega=om[:-1] + rng.normal(0, 1e-2, len(delivered)))
+    res = fit_plant([rec], dataclasses.replace(HOLD_K, torque_limit=limit))
+    assert res.torque_clipped_samples == int(np.count_nonzero(np.abs(truth.torque) > limit)) > 0
+    assert res.parameters.inertia == pytest.approx(SIMPLE.inertia, rel=0.01)
+    assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
+
+
+def test_closed_loop_balancing_near_the_top_is_left_out_and_reported() -> None:
+    free = synthetic_recording(SIMPLE, 8.0, dt=DT, seed=7, name="free")
+    top = balanced_recording(SIMPLE, 4.0, dt=DT, seed=7)
+    res = fit_plant([free, top], HOLD_K)
+    unstable = {name for name, _ in res.windows_unstable}
+    assert unstable == {"balanced"}  # every window of the balanced run, none of the free one
+    assert sum(1 for name, _ in res.windows_unstable if name == "balanced") >= 3
+    assert res.parameters.inertia == pytest.approx(SIMPLE.inertia, rel=0.01)
+    assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
+
+
+def test_unknown_external_torque_is_found_and_left_out() -> None:
+    rec = synthetic_recording(SIMPLE, 12.0, dt=DT, seed=8)
+    push = np.zeros(len(rec.torque))
+    at = int(6.3 / DT)
+    push[at : at + int(0.3 / DT)] = 1.0  # a hand: the plant feels it, the log does not
+    th, om = simulate(SIMPLE, 0.5, 0.0, rec.torque + push, DT)
+    rng = np.random.default_rng(8)
+    pushed = dataclasses.replace(rec, theta=th[:-1] + rng.normal(0, 1e-3, len(push)),
+                                 omega=om[:-1] + rng.normal(0, 1e-2, len(push)))
+    res = fit_plant([pushed], HOLD_K)
+    left = [start for _, start in res.windows_left_out]
+    assert left and all(start * DT <= 6.6 and start * DT + 1.0 >= 6.3 for start in left)
+    assert res.parameters.inertia == pytest.approx(SIMPLE.inertia, rel=0.01)
+
+
+def test_a_model_missing_a_term_is_flagged_by_whiteness_a_right_one_is_not() -> None:
+    springy = dataclasses.replace(SIMPLE, stiffness=0.6)
+    rec = synthetic_recording(springy, 10.0, dt=DT, seed=3)
+    assert not fit_plant([rec], HOLD_K).residuals_white  # k held at 0 where the plant has one
+    right = fit_plant([synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)], HOLD_K)
+    assert right.residuals_white
+    assert all("white_p" in w for w in right.window_rms)
+
+
+def test_ljung_box_p_is_uniform_on_white_noise_and_small_on_a_curve() -> None:
+    rng = np.random.default_rng(0)
+    p = np.array([ljung_box_p(rng.normal(size=50)) for _ in range(400)])
+    assert 0.005 < np.mean(p < 0.05) < 0.1  # about 5 %
+    assert ljung_box_p(np.sin(np.linspace(0, 3, 50)) + 0.1 * rng.normal(size=50)) < 1e-6
+
+
+def _csv(path: Path, t: np.ndarray, theta: np.ndarray, omega: np.ndarray, torque: np.ndarray) -> None:
+    rows = "\n".join(",".join(repr(float(x)) for x in r) for r in np.column_stack([t, theta, omega, torque]))
+    path.write_text("t,th,om,tau\n" + rows + "\n")
+
+
+def test_csv_with_irregular_steps_stale_repeats_and_quantisation(tmp_path: Path) -> None:
+    rng = np.random.default_rng(9)
+    dt = 2e-3
+    rec = synthetic_recording(SIMPLE, 10.0, dt=dt, seed=9, theta_noise=2e-4, omega_noise=5e-3)
+    t = dt * np.arange(len(rec.theta)) + rng.uniform(-0.3, 0.3, len(rec.theta)) * dt  # jitter
+    theta = quantised(rec.theta, 2 * np.pi / 4096)  # a 12-bit encoder
+    omega = quantised(rec.omega, 0.02)
+    torque = quantised(rec.torque, 0.01)
+    stale = rng.random(len(t)) < 0.05  # the recorder repeats the last sample
+    stale[0] = False
+    for i in np.flatnonzero(stale):
+        theta[i], omega[i] = theta[i - 1], omega[i - 1]
+    csv = tmp_path / "other_lab.csv"
+    _csv(csv, t, theta, omega, torque)
+    found = stale_samples(t, theta, omega)
+    moving = stale & (np.abs(omega) * np.r_[dt, np.diff(t)] > 2 * 2 * np.pi / 4096)
+    assert moving.sum() > 100 and found[moving].all()  # every repeat the rate says is stale
+    assert not found[~stale].any()  # a quantised angle that did not move a count is a sample
+    got = read_recording(csv, CsvColumns("t", "th", "om", "tau"))  # stale rows left out, resampled
+    res = fit_plant([got], HOLD_K)
+    assert res.parameters.inertia == pytest.approx(SIMPLE.inertia, rel=0.01)
+    assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
+
+
+def test_turning_points_ignore_noise_at_rest() -> None:
+    t = np.arange(0, 4, 1e-3)
+    omega = np.where(t < 3, np.cos(2 * np.pi * t), 0.0) + np.random.default_rng(0).normal(0, 0.05, len(t))
+    cuts = turning_points(omega, 0.3)
+    # the sign changes of cos(2 pi t), 0.25 .. 2.75 s; none in the noise at rest after 3 s
+    assert np.allclose(np.array(cuts) * 1e-3, [0.25, 0.75, 1.25, 1.75, 2.25, 2.75], atol=0.03)

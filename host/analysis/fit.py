@@ -11,7 +11,8 @@ Inputs:
   old IMU sample and are not compared against;
 - any CSV, with ``CsvColumns`` naming the time (s), angle (rad, zero at the
   bottom, counter-clockwise positive, multi-turn allowed), rate (rad/s) and
-  torque columns, in SI units; the torque's unit is the recording's.
+  torque columns, in SI units; the torque's unit is the recording's. Rows
+  that repeat a stale sample are not compared against (:func:`stale_samples`).
 
 Irregular steps are resampled to the median step: angle and rate
 interpolated linearly, torque held (it is a command).
@@ -28,8 +29,9 @@ import numpy as np
 
 from legswing.host.errors import UserError
 from legswing.host.run.outputs import output_dir
-from legswing.sim.plant_fit import FitOptions, FitResult, Recording, fit_plant, predicted_windows
+from legswing.sim.plant_fit import FitOptions, FitResult, Recording, fit_plant, fit_predictions
 from legswing.sim.plant_model import PARAMETER_NAMES, plant_document, write_plant_json
+from legswing.sim.plant_swings import swing_table
 
 TICKS_CSV = "ticks.csv"
 RUN_COLUMNS = ("t_us", "theta", "omega", "fresh", "u_applied", "acted")
@@ -75,7 +77,28 @@ def read_recording(path: Path, columns: CsvColumns | None = None) -> Recording:
     if len(data) < 10:
         raise UserError(f"{path}: fewer than 10 rows with numbers in {', '.join(names)}")
     arr = data.to_numpy(float)
-    return _on_grid(str(path), arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], None)
+    return _on_grid(str(path), arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3],
+                    ~stale_samples(arr[:, 0], arr[:, 1], arr[:, 2]))
+
+
+def stale_samples(t: np.ndarray, theta: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """Rows that repeat the previous angle and rate while the rate says the angle moved.
+
+    A recorder that logs faster than its sensor repeats the last sample; a
+    quantised angle also repeats, legitimately, while the pendulum moves less
+    than one count per step. The angle's count is its smallest nonzero step
+    in the file; a repeat is stale only when |rate| * step exceeds two of
+    them (one would let the angle's own noise make a fresh sample look stale).
+    """
+    stale = np.zeros(len(t), bool)
+    if len(t) < 3:
+        return stale
+    d_theta = np.abs(np.diff(theta))
+    moved = d_theta[d_theta > 0]
+    count = float(moved.min()) if moved.size else 0.0
+    same = (np.diff(theta) == 0) & (np.diff(omega) == 0)
+    stale[1:] = same & (np.abs(omega[1:]) * np.abs(np.diff(t)) > 2.0 * count)
+    return stale
 
 
 def _read_csv(path: Path, **kwargs: Any) -> Any:
@@ -175,8 +198,16 @@ def common_step(recs: Sequence[Recording]) -> list[Recording]:
     return out
 
 
+def swings_of_fit(result: FitResult, recs: Sequence[Recording], opts: FitOptions) -> list[dict[str, Any]]:
+    """Per swing of every recording: measured against predicted (plant_swings.swing_table)."""
+    rows: list[dict[str, Any]] = []
+    for rec, (name, _, pth, pom) in zip(recs, fit_predictions(result, recs, opts)):
+        rows += swing_table(result.parameters, name, rec.dt, rec.theta, rec.omega, pth, pom)
+    return rows
+
+
 def result_document(result: FitResult, opts: FitOptions, sources: Sequence[str],
-                    torque_unit: str) -> dict[str, Any]:
+                    torque_unit: str, swings: Sequence[dict[str, Any]] = ()) -> dict[str, Any]:
     notes = ["torque is in the recording's unit: a torque gain scales inertia, gravity_moment, "
              "viscous and coulomb together and is not identifiable from motion alone",
              "sd from the Jacobian of the window simulation error, the variance times the "
@@ -184,17 +215,33 @@ def result_document(result: FitResult, opts: FitOptions, sources: Sequence[str],
     if not result.inertia_identified:
         notes.append("the torque never varied independently of the state: inertia is not "
                      "identified, only the ratios to it (ratios_to_inertia)")
+    if not result.residuals_white:
+        notes.append(f"the residuals are not white in {result.windows_not_white} windows "
+                     "(Ljung-Box at 20 ms steps, p < 0.005): the model misses something these "
+                     "recordings show")
+    if result.windows_unstable:
+        notes.append(f"{len(result.windows_unstable)} windows left out that an open-loop replay "
+                     "cannot follow (a start-state error grows > "
+                     f"{opts.unstable_gain:g}x: balanced near the top)")
+    unstable = set(result.windows_unstable)
     extra = {
         "sources": list(sources),
         "not_identified": result.not_identified,
         "terms_without_effect": result.terms_without_effect,
-        "windows_left_out": [{"recording": r, "start_sample": s} for r, s in result.windows_left_out],
+        "residuals_white": result.residuals_white,
+        "windows_not_white": result.windows_not_white,
+        "torque_retimed_s": result.torque_retimed_s,
+        "torque_clipped_samples": result.torque_clipped_samples,
+        "windows_left_out": [{"recording": r, "start_sample": s,
+                              "reason": "unstable" if (r, s) in unstable else "outlier"}
+                             for r, s in result.windows_left_out],
         "ratios_to_inertia": result.ratios,
         "correlations": result.correlations,
         "start_equation_error": {n: getattr(result.start, n) for n in PARAMETER_NAMES},
         "residuals": {"theta_rms_rad": result.rms_theta, "omega_rms_rad_s": result.rms_omega,
-                      "per_window": result.window_rms},
+                      "per_window": result.window_rms, "per_swing": list(swings)},
         "fit": {"window_s": opts.window_s, "step_s": opts.step_s, "max_delay_s": opts.max_delay_s,
+                "torque_limit": opts.torque_limit,
                 "evaluations": result.nfev, "sd_inflation": result.sd_inflation},
         "notes": notes,
     }
@@ -209,7 +256,7 @@ def plot_fit(path: Path, result: FitResult, recs: Sequence[Recording], opts: Fit
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    preds = predicted_windows(result.parameters, recs, opts)
+    preds = fit_predictions(result, recs, opts)
     fig, axes = plt.subplots(2 * len(recs), 1, figsize=(9, 3.2 * len(recs)), sharex=True,
                              squeeze=False)
     for k, (rec, (name, t, pth, pom)) in enumerate(zip(recs, preds)):
@@ -230,19 +277,47 @@ def plot_fit(path: Path, result: FitResult, recs: Sequence[Recording], opts: Fit
     plt.close(fig)
 
 
+def plot_energy(path: Path, swings: Sequence[dict[str, Any]], torque_unit: str) -> None:
+    """Energy and peak speed per swing, measured against predicted."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_e, ax_w) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    k = np.arange(len(swings))
+    for ax, key, label in ((ax_e, "energy", f"energy ({torque_unit}*rad)"),
+                           (ax_w, "peak_rate", "peak |theta'| (rad/s)")):
+        unit = "" if key == "energy" else "_rad_s"
+        ax.plot(k, [s[f"{key}_measured{unit}"] for s in swings], "o", ms=3.5, color="0.4",
+                label="measured")
+        ax.plot(k, [s[f"{key}_predicted{unit}"] for s in swings], "x", ms=4.5, color="C1",
+                label="predicted")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    ax_e.set_title("per swing (turning point to turning point), every recording in order", fontsize=9)
+    ax_e.legend(fontsize=8)
+    ax_w.set_xlabel("swing")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def run_fit(paths: Sequence[Path], out: Path, columns: CsvColumns | None = None,
             opts: FitOptions | None = None, torque_unit: str = "N*m") -> tuple[Path, FitResult]:
-    """Read, fit, write DIR/fit-<stamp>/plant.json and fit.png; returns the folder and the fit."""
+    """Read, fit, write DIR/fit-<stamp>/plant.json, fit.png and fit_energy.png; the folder and the fit."""
     opts = opts or FitOptions()
     recs = common_step([read_recording(p, columns) for p in paths])
     try:
         result = fit_plant(recs, opts)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    swings = swings_of_fit(result, recs, opts)
     folder = output_dir(out, "fit")  # DIR/fit-<stamp>-N, never an existing one
     write_plant_json(folder / "plant.json",
-                     result_document(result, opts, [str(p) for p in paths], torque_unit))
+                     result_document(result, opts, [str(p) for p in paths], torque_unit, swings))
     plot_fit(folder / "fit.png", result, recs, opts)
+    plot_energy(folder / "fit_energy.png", swings, torque_unit)
     return folder, result
 
 
@@ -265,4 +340,17 @@ def summary(result: FitResult, torque_unit: str = "N*m") -> list[str]:
     for name, r in result.ratios.items():
         lines.append(f"{name}: {r['value']:.6g} +- {r['sd'] or 0.0:.2g}")
     lines.append(f"residual RMS: theta {result.rms_theta:.3g} rad, theta' {result.rms_omega:.3g} rad/s")
+    if not result.residuals_white:
+        lines.append(f"model flagged: residuals not white in {result.windows_not_white} of "
+                     f"{len(result.window_rms)} windows")
+    if result.windows_unstable:
+        lines.append(f"left out: {len(result.windows_unstable)} windows an open-loop replay "
+                     "cannot follow (near the top)")
+    others = len(result.windows_left_out) - len(result.windows_unstable)
+    if others > 0:
+        lines.append(f"left out: {others} windows the model cannot follow (an external torque?)")
+    if result.torque_retimed_s > 0:
+        lines.append(f"torque re-timed {1e3 * result.torque_retimed_s:.3g} ms earlier (logged late)")
+    if result.torque_clipped_samples:
+        lines.append(f"torque clipped to the limit on {result.torque_clipped_samples} samples")
     return lines

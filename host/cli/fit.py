@@ -26,6 +26,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--torque-unit", default="N*m", help="the torque column's unit (default N*m)")
     p.add_argument("--window", type=float, default=1.0, metavar="S",
                    help="simulation-error window (s, default 1)")
+    p.add_argument("--torque-limit", type=float, metavar="T",
+                   help="the drive's torque limit (torque unit): recorded torque beyond it is "
+                   "clipped to it, as the drive delivered")
     p.set_defaults(func=_fit)
 
 
@@ -41,9 +44,11 @@ def _fit(args: argparse.Namespace) -> int:
     for path in args.inputs:
         if not path.exists():
             raise UserError(f"{path}: no such file or run folder")
+    if args.torque_limit is not None and not args.torque_limit > 0:
+        raise UserError(f"--torque-limit must be > 0, got {args.torque_limit:g}")
     columns = CsvColumns(*names) if all(n is not None for n in names) else None
-    folder, result = run_fit(args.inputs, args.out, columns, FitOptions(window_s=args.window),
-                             args.torque_unit)
+    opts = FitOptions(window_s=args.window, torque_limit=args.torque_limit)
+    folder, result = run_fit(args.inputs, args.out, columns, opts, args.torque_unit)
     for line in summary(result, args.torque_unit):
         print(line)
     print(folder / "plant.json")
