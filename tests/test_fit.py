@@ -151,6 +151,12 @@ def test_cli_fits_a_csv_and_writes_a_new_folder(tmp_path: Path, capsys: pytest.C
     plant = read_plant_json(folders[0] / "plant.json")
     assert plant.values["inertia"] == pytest.approx(RIG_LIKE.inertia, rel=0.02)
     assert (folders[0] / "fit.png").stat().st_size > 0
+    assert (folders[0] / "fit_energy.png").stat().st_size > 0  # energy per swing
+    swings = plant.extra["residuals"]["per_swing"]
+    assert len(swings) >= 5 and {"energy_measured", "energy_predicted", "peak_rate_measured_rad_s",
+                                 "peak_rate_predicted_rad_s", "theta_rms_rad"} <= set(swings[0])
+    assert plant.extra["residuals_white"] is True
+    assert all("white_p" in w for w in plant.extra["residuals"]["per_window"])
     assert "inertia:" in capsys.readouterr().out
 
 
@@ -165,9 +171,12 @@ def test_cli_errors_are_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFi
     empty.write_text("")
     assert main(["fit", str(empty), "--out", str(tmp_path), "--time", "a", "--angle", "b",
                  "--rate", "c", "--torque", "d"]) == 2
+    assert main(["fit", str(csv), "--out", str(tmp_path), "--time", "a", "--angle", "b",
+                 "--rate", "b", "--torque", "a", "--torque-limit", "-1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 4 and all(line.startswith("legswing fit: ") for line in err)
+    assert len(err) == 5 and all(line.startswith("legswing fit: ") for line in err)
     assert "no column 'c'" in err[1]
+    assert "--torque-limit must be > 0" in err[4]
 
 
 # ---- what real recordings do to a naive fitter (issue 21, Build 2's list) ----------------
