@@ -155,10 +155,16 @@ def _regressors(theta: np.ndarray, omega: np.ndarray, eps: float) -> np.ndarray:
     return np.column_stack([omega, np.tanh(omega / eps), np.sin(theta), np.cos(theta), theta])
 
 
-def equation_error(recs: Sequence[Recording], opts: FitOptions) -> tuple[PlantParameters, float]:
-    """The linear start and how much of the torque's variance the state does not explain."""
+def equation_error(recs: Sequence[Recording], opts: FitOptions,
+                   keep: Sequence[np.ndarray] | None = None) -> tuple[PlantParameters, float]:
+    """The linear start and how much of the torque's variance the state does not explain.
+
+    ``keep``: per recording, the samples to regress on (the windows the fit
+    uses: a torque that varies apart from the state only in windows left out
+    does not identify I in the others).
+    """
     max_shift = max(0, int(opts.max_delay_s / recs[0].dt))
-    shift, beta, u, x = _shift_regression(recs, opts, range(max_shift + 1))
+    shift, beta, u, x = _shift_regression(recs, opts, range(max_shift + 1), keep)
     # the torque's own part: what of u the state regressors cannot explain
     x1 = np.column_stack([x, np.ones(len(u))])
     g, *_ = np.linalg.lstsq(x1, u, rcond=None)
@@ -178,8 +184,9 @@ def equation_error(recs: Sequence[Recording], opts: FitOptions) -> tuple[PlantPa
     ), independence
 
 
-def _shift_regression(recs: Sequence[Recording], opts: FitOptions,
-                      shifts: Sequence[int]) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+def _shift_regression(recs: Sequence[Recording], opts: FitOptions, shifts: Sequence[int],
+                      keep: Sequence[np.ndarray] | None = None,
+                      ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """theta'' regressed on the torque shifted by each of ``shifts`` samples and the state.
 
     Returns the best shift (smallest residual), its coefficients [u, state...],
@@ -190,12 +197,15 @@ def _shift_regression(recs: Sequence[Recording], opts: FitOptions,
     rows_x, rows_u, rows_a = [], [], []
     reach = max(abs(m) for m in shifts)
     edge = reach + int(opts.derivative_s / recs[0].dt) + 1
-    for rec in recs:
+    for k, rec in enumerate(recs):
         omega, alpha = _smoothed(rec, opts.derivative_s)
-        sl = slice(edge, len(rec.theta) - edge)
-        rows_x.append(_regressors(rec.theta[sl], omega[sl], eps))
-        rows_a.append(alpha[sl])
-        rows_u.append(np.stack([np.roll(rec.torque, m)[sl] for m in shifts]))
+        rows = np.zeros(len(rec.theta), bool)
+        rows[edge : len(rec.theta) - edge] = True
+        if keep is not None:
+            rows &= keep[k]
+        rows_x.append(_regressors(rec.theta[rows], omega[rows], eps))
+        rows_a.append(alpha[rows])
+        rows_u.append(np.stack([np.roll(rec.torque, m)[rows] for m in shifts]))
     x = np.vstack(rows_x)
     a = np.concatenate(rows_a)
     u_all = np.concatenate(rows_u, axis=1)
@@ -299,6 +309,15 @@ def _windows(recs: Sequence[Recording], opts: FitOptions) -> _Windows:
     return _Windows(rec_index, np.array(st), np.array(th), np.array(om), np.array(mk),
                     np.concatenate([r.torque for r in recs]), offsets[rec_index],
                     np.array([len(recs[k].torque) for k in ri]), n, stride)
+
+
+def _kept_samples(recs: Sequence[Recording], opts: FitOptions) -> list[np.ndarray]:
+    """Per recording: the samples inside the windows the fit uses."""
+    win = _windows(recs, opts)
+    keep = [np.zeros(len(r.theta), bool) for r in recs]
+    for k, s in zip(win.rec_index, win.start):
+        keep[int(k)][int(s) : int(s) + win.n + 1] = True
+    return keep
 
 
 def _stride(dt: float, opts: FitOptions) -> int:
@@ -433,7 +452,7 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
     if any(abs(r.dt - dt) > 1e-9 * dt for r in recs):
         raise ValueError("recordings with different sample steps: resample them to one")
     eps = opts.coulomb_smoothing
-    start, independence = equation_error(recs, opts)
+    start, independence = equation_error(recs, opts, _kept_samples(recs, opts))
     inertia_identified = independence > TORQUE_INDEPENDENCE_MIN
     fixed = dict(opts.fixed)
     if not inertia_identified:

@@ -290,3 +290,15 @@ def test_turning_points_ignore_noise_at_rest() -> None:
     cuts = turning_points(omega, 0.3)
     # the sign changes of cos(2 pi t), 0.25 .. 2.75 s; none in the noise at rest after 3 s
     assert np.allclose(np.array(cuts) * 1e-3, [0.25, 0.75, 1.25, 1.75, 2.25, 2.75], atol=0.03)
+
+
+def test_inertia_is_judged_on_the_windows_fitted_not_on_those_left_out() -> None:
+    # the balanced run's kicks vary apart from the state, but its windows are left out:
+    # the bang-bang windows that remain fix G/I only
+    p = dataclasses.replace(SIMPLE, coulomb=0.0)
+    res = fit_plant([bang_bang_recording(p, 8.0, dt=DT), balanced_recording(p, 4.0, dt=DT, seed=2)],
+                    HOLD_K)
+    assert {name for name, _ in res.windows_unstable} == {"balanced"}
+    assert not res.inertia_identified and res.values()["inertia"] is None
+    ratio = res.ratios["gravity_moment/inertia"]["value"]
+    assert ratio == pytest.approx(p.gravity_moment / p.inertia, rel=0.01)
