@@ -405,12 +405,13 @@ def _start_sensitivity(q: np.ndarray, win: _Windows, dt: float, eps: float,
     wn = math.sqrt(max(abs(q[1] / q[0]), 1e-12))
     u = win.delayed(q[PARAMETER_NAMES.index("torque_delay")] / dt)
     th0, om0 = win.theta[:, 0], win.omega[:, 0]
-    th, om = simulate_windows(q, np.concatenate([th0, th0 + delta, th0]),
-                              np.concatenate([om0, om0, om0 + delta * wn]),
-                              np.concatenate([u, u, u]), dt, eps, win.stride)
-    base_t, base_o = th[:w], om[:w]
-    s_th = np.stack([(th[w:2 * w] - base_t) / delta, (th[2 * w:] - base_t) / delta], axis=1)
-    s_om = np.stack([(om[w:2 * w] - base_o) / delta, (om[2 * w:] - base_o) / delta], axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging window is an answer here
+        th, om = simulate_windows(q, np.concatenate([th0, th0 + delta, th0]),
+                                  np.concatenate([om0, om0, om0 + delta * wn]),
+                                  np.concatenate([u, u, u]), dt, eps, win.stride)
+        base_t, base_o = th[:w], om[:w]
+        s_th = np.stack([(th[w:2 * w] - base_t) / delta, (th[2 * w:] - base_t) / delta], axis=1)
+        s_om = np.stack([(om[w:2 * w] - base_o) / delta, (om[2 * w:] - base_o) / delta], axis=1)
     return s_th, s_om, np.array(wn)
 
 
@@ -426,8 +427,9 @@ def unstable_windows(p: PlantParameters, recs: Sequence[Recording],
     dt = recs[0].dt
     win = _windows(recs, opts)
     s_th, s_om, wn = _start_sensitivity(p.as_array(), win, dt, opts.coulomb_smoothing)
-    gain = np.maximum(np.nanmax(np.abs(s_th), axis=(1, 2)), np.nanmax(np.abs(s_om), axis=(1, 2)) / wn)
-    gain = np.where(np.isfinite(gain), gain, np.inf)
+    # a window that diverged (inf, NaN) grew without bound
+    growth = np.concatenate([np.abs(s_th), np.abs(s_om) / wn], axis=1)
+    gain = np.max(np.where(np.isfinite(growth), growth, np.inf), axis=(1, 2))
     return frozenset((recs[int(win.rec_index[j])].name, int(win.start[j]))
                      for j in np.flatnonzero(gain > opts.unstable_gain))
 
@@ -602,6 +604,8 @@ def _whiteness(p: PlantParameters, win: _Windows, err_th: np.ndarray, err_om: np
         k = np.flatnonzero(win.mask[j])
         if k.size < 8 * every:
             continue  # too short to say
+        if not all(np.isfinite(a).all() for a in (s_th[j][:, k], s_om[j][:, k], err_th[j][k], err_om[j][k])):
+            continue  # the fitted plant diverges here: the residual RMS says so, not this test
         ps = []
         for err, sens in ((err_th[j], s_th[j]), (err_om[j], s_om[j])):
             rest = without_start_error(err[k], sens[:, k].T)

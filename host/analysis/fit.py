@@ -348,7 +348,8 @@ def summary(result: FitResult, torque_unit: str = "N*m") -> list[str]:
                      "cannot follow (near the top)")
     others = len(result.windows_left_out) - len(result.windows_unstable)
     if others > 0:
-        lines.append(f"left out: {others} windows the model cannot follow (an external torque?)")
+        lines.append(f"left out: {others} windows far above the median residual "
+                     "(an external torque, a start the replay cannot follow)")
     if result.torque_retimed_s > 0:
         lines.append(f"torque re-timed {1e3 * result.torque_retimed_s:.3g} ms earlier (logged late)")
     if result.torque_clipped_samples:
