@@ -349,6 +349,8 @@ def fit_plant(recs: Sequence[Recording], opts: FitOptions | None = None) -> FitR
     opts = opts or FitOptions()
     if not recs:
         raise ValueError("no recording to fit")
+    if any(abs(r.dt - recs[0].dt) > 1e-9 * recs[0].dt for r in recs):
+        raise ValueError("recordings with different sample steps: resample them to one")
     recs, clipped_samples = clipped(recs, opts.torque_limit)
     late = torque_lateness(recs, opts)
     recs = retimed(recs, late)

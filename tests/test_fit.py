@@ -302,3 +302,9 @@ def test_inertia_is_judged_on_the_windows_fitted_not_on_those_left_out() -> None
     assert not res.inertia_identified and res.values()["inertia"] is None
     ratio = res.ratios["gravity_moment/inertia"]["value"]
     assert ratio == pytest.approx(p.gravity_moment / p.inertia, rel=0.01)
+
+
+def test_a_recording_balanced_throughout_is_refused_in_one_line() -> None:
+    with pytest.raises(ValueError, match="no window an open-loop replay can follow") as err:
+        fit_plant([balanced_recording(SIMPLE, 4.0, dt=DT, seed=3)], HOLD_K)
+    assert "\n" not in str(err.value)
