@@ -361,6 +361,12 @@ def fit_plant(recs: Sequence[Recording], opts: FitOptions | None = None) -> FitR
                          "throughout?): record free swings or pulses from the bottom")
     opts = dataclasses.replace(opts, left_out=opts.left_out | unstable)
     result = _fit_refined(recs, opts)
+    # judged again with the fitted plant: the linear start can be tens of % off in G/I
+    more = unstable_windows(result.parameters, recs, opts) - set(result.windows_left_out)
+    if more:
+        unstable |= more
+        opts = dataclasses.replace(opts, left_out=opts.left_out | more)
+        result = _fit_refined(recs, opts)
     result.windows_unstable = sorted(unstable)
     result.torque_retimed_s = late * recs[0].dt
     result.torque_clipped_samples = clipped_samples
