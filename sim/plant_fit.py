@@ -30,7 +30,16 @@ What the data cannot tell is said, not hidden:
   open-loop replay cannot follow); the windows left out are listed;
 - a term whose value is within two standard errors of zero is listed in
   ``terms_without_effect``: removing it would change nothing the data shows;
-  it is then held at zero and the rest fitted again.
+  it is then held at zero and the rest fitted again;
+- residuals that are not white (:mod:`legswing.sim.plant_whiteness`) flag a
+  model that misses something the data show.
+
+What real recordings do to a naive fitter, handled before stage 2
+(docs/fit.md has the list and the why): a torque logged late is re-timed
+(:func:`torque_lateness`); a torque beyond the drive's limit is clipped
+(``torque_limit``); windows an open-loop replay cannot follow (balanced
+near the top) are left out (:func:`unstable_windows`), judged with the
+start and again with the fit.
 """
 
 from __future__ import annotations
@@ -225,8 +234,8 @@ def torque_lateness(recs: Sequence[Recording], opts: FitOptions) -> int:
     """Samples by which the torque was logged late (0 if not): the equation error's best shift.
 
     A torque logged late acts before the log shows it, a negative delay; d >= 0
-    would then pin d at 0 and move I instead (by tens of % for one sample
-    of a 1 kHz log), so the torque is re-timed by this before the fit.
+    would then pin d at 0 and move c and I instead, so the torque is re-timed
+    by this before the fit.
     """
     late = max(1, int(round(opts.max_retime_s / recs[0].dt)))
     shift, *_ = _shift_regression(recs, opts, range(-late, 1))

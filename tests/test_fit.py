@@ -193,7 +193,7 @@ def _late(rec, samples: int = 1):  # type: ignore[no-untyped-def]
 def test_torque_logged_one_sample_late_is_retimed_not_fitted_as_friction() -> None:
     rec = synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)
     res = fit_plant([_late(rec)], HOLD_K)
-    # d >= 0 alone pins d at 0 and moves c by +17 % instead (6d6c1be)
+    # d >= 0 alone pins d at 0 and moves c instead (6d6c1be; docs/lab/2026-12-21-fit-real.md)
     assert res.torque_retimed_s == pytest.approx(DT)
     assert res.parameters.viscous == pytest.approx(SIMPLE.viscous, rel=0.05)
     assert res.parameters.inertia == pytest.approx(SIMPLE.inertia, rel=0.005)
