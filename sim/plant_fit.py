@@ -238,8 +238,9 @@ def torque_lateness(recs: Sequence[Recording], opts: FitOptions) -> int:
     by this before the fit.
     """
     late = max(1, int(round(opts.max_retime_s / recs[0].dt)))
-    shift, *_ = _shift_regression(recs, opts, range(-late, 1))
-    return -shift
+    # searched against the delays d >= 0 allows too: re-timed only when earlier beats them all
+    shift, *_ = _shift_regression(recs, opts, range(-late, int(opts.max_delay_s / recs[0].dt) + 1))
+    return max(0, -shift)
 
 
 def retimed(recs: Sequence[Recording], samples: int) -> list[Recording]:
