@@ -42,6 +42,8 @@ _COMMANDS: tuple[str, ...] = (
     "legswing.host.cli.analysis",
     "legswing.host.cli.check",
     "legswing.host.cli.fit",
+    "legswing.host.cli.compare",
+    "legswing.host.cli.tune",
 )
 # The subcommands each of them registers (tests/test_errors.py checks this
 # against the modules): main() imports only the module of the command given,
@@ -63,6 +65,8 @@ _OWNERS: dict[str, str] = {
     "verify": "legswing.host.cli.analysis",
     "check": "legswing.host.cli.check",
     "fit": "legswing.host.cli.fit",
+    "compare": "legswing.host.cli.compare",
+    "tune": "legswing.host.cli.tune",
 }
 
 
