@@ -23,7 +23,13 @@ robust to the swing); ``draws`` copies of the run with that much noise added
 are compared as above (open loop: the core re-measures z and the start
 state from the noisier stream; closed loop: the re-run's sensor draws that
 noise). The sd over the copies of each decision's error is what noise of the
-run's size alone moves it by; an error within ``BAND_SD`` of those sd is
+run's size alone moves it by. The band is ``k`` of those sd, with k chosen
+so that noise alone keeps *every* decision compared (after swing
+``AFTER_SWING``) inside with probability ``CONFIDENCE``: shared out over the
+N decisions (Bonferroni), from Student's t with draws - 1 degrees of
+freedom since the sd is estimated from the copies (:func:`band_factor`:
+4.2 for 44 decisions and 32 draws); a fixed 3 sd would fail a perfect model
+on one of 88 decisions about one trial in five. An error within the band is
 "within the run's own measurement noise".
 """
 
@@ -39,10 +45,10 @@ from typing import Any
 import numpy as np
 
 from legswing.host.analysis.fit import held_torque
+from legswing.host.analysis.params_export import params_at_trial
 from legswing.host.errors import UserError
 from legswing.host.run.load import LoadedRun, load_run
 from legswing.host.run.outputs import output_dir
-from legswing.host.analysis.params_export import params_at_trial
 from legswing.host.run.swings import SwingTracker, models_of
 from legswing.host.wire.codec import Op
 from legswing.sim.imu import ImuConfig
@@ -54,14 +60,20 @@ from legswing.sim.plant_model import (
     read_plant_json,
     simulate_windows,
 )
-from legswing.sim.reference.params import Params, param_values, params_from_mapping
+from legswing.sim.reference.params import (
+    Params,
+    param_values,
+    params_from_mapping,
+    params_to_mapping,
+)
 
-BAND_SD = 3.0  # an error within 3 sd of the noise's spread: noise alone leaves it 0.3 % of the time
+CONFIDENCE = 0.99  # noise alone keeps every decision of a trial inside the band this often
+AFTER_SWING = 3.0  # the decisions judged: after the third swing (the start's transient is over)
 STATE_FIT_S = 0.05  # s either side of a window's start: the fresh samples its state is fitted to
 WARM_S = 0.3  # s of measured stream the core sees before a window's predicted one
 TAIL_S = 0.5  # s simulated past the measured event: the predicted one may come later
 MATCH_TICKS = 40  # a predicted event this close (ticks) to the measured one is the same event
-DRAWS = 12  # noisy copies of the run for the noise band
+DRAWS = 16  # noisy copies of the run for the noise band
 CSV_NAME = "compare.csv"
 FIGURE_NAME = "compare.png"
 COLUMNS = ("swing", "event", "t_s", "z_meas", "z_open", "err_open", "sd_open", "within_open",
@@ -86,16 +98,37 @@ class Comparison:
     estimate: str  # the estimate shown per swing (b1 or b2)
     rows: list[dict[str, Any]] = field(default_factory=list)
     closed_faulted: bool = False
+    band: dict[str, float] = field(default_factory=dict)  # k per kind (open, closed)
 
-    def errors(self, kind: str, after: float = 3.0) -> np.ndarray:
+    def judged(self, kind: str, after: float = AFTER_SWING) -> list[dict[str, Any]]:
+        """The rows after swing ``after`` with an error and a noise sd of ``kind``."""
+        return [r for r in self.rows if r["swing"] > after and r[f"err_{kind}"] is not None
+                and r[f"sd_{kind}"] is not None]
+
+    def errors(self, kind: str, after: float = AFTER_SWING) -> np.ndarray:
         return np.array([r[f"err_{kind}"] for r in self.rows if r["swing"] > after
                          and r[f"err_{kind}"] is not None], dtype=float)
 
-    def within(self, kind: str, after: float = 3.0) -> tuple[int, int]:
+    def within(self, kind: str, after: float = AFTER_SWING) -> tuple[int, int]:
         """(decisions within the band, decisions compared) after swing ``after``."""
-        flags = [r[f"within_{kind}"] for r in self.rows if r["swing"] > after
-                 and r[f"within_{kind}"] is not None]
+        flags = [r[f"within_{kind}"] for r in self.judged(kind, after)]
         return sum(int(f) for f in flags), len(flags)
+
+    def worst_sd(self, kind: str) -> float:
+        """The largest |error| / sd of the decisions judged (nan if none)."""
+        return max((abs(r[f"err_{kind}"]) / r[f"sd_{kind}"] for r in self.judged(kind)
+                    if r[f"sd_{kind}"] > 0), default=math.nan)
+
+
+def band_factor(decisions: int, draws: int, confidence: float = CONFIDENCE) -> float:
+    """k such that N Gaussian errors all lie within k of their sd estimated from ``draws``
+    copies with probability ``confidence``: each within k with probability
+    1 - (1 - confidence) / N (Bonferroni), k from Student's t with draws - 1 degrees of
+    freedom (the sd is itself an estimate)."""
+    from scipy.stats import t as student
+
+    p = 1.0 - (1.0 - confidence) / (2.0 * max(decisions, 1))
+    return float(student.ppf(p, df=max(draws - 1, 1)))
 
 
 def sensor_noise(theta: np.ndarray, omega: np.ndarray, fresh: np.ndarray) -> SensorNoise:
@@ -110,8 +143,8 @@ def sensor_noise(theta: np.ndarray, omega: np.ndarray, fresh: np.ndarray) -> Sen
         d3 = np.diff(x[idx], 3)
         return float(1.4826 * np.median(np.abs(d3 - np.median(d3))) / math.sqrt(20.0))
 
-    spacing = float(np.median(np.diff(idx))) * TICK_S
-    return SensorNoise(sd(theta), sd(omega), 1.0 / spacing)
+    spacing = max(1, int(round(float(np.median(np.diff(idx))))))  # ticks between fresh samples
+    return SensorNoise(sd(theta), sd(omega), 1.0 / (spacing * TICK_S))
 
 
 def _state_at(t_idx: int, theta: np.ndarray, omega: np.ndarray, fresh_idx: np.ndarray) -> tuple[float, float]:
@@ -206,8 +239,7 @@ def _event_near(out: Mapping[str, np.ndarray], offset: int, tick: int, direction
     return float(out["z"][best - offset])
 
 
-def _open_loop(trial: _Trial, plant: PlantParameters, eps: float, s: _Stream,
-               measured_z: Sequence[float | None]) -> list[float | None]:
+def _open_loop(trial: _Trial, plant: PlantParameters, eps: float, s: _Stream) -> list[float | None]:
     """z predicted at each decision with an event, from the previous decision (None: first)."""
     p = trial.params
     warm = int(round(WARM_S / TICK_S))
@@ -240,7 +272,6 @@ def _open_loop(trial: _Trial, plant: PlantParameters, eps: float, s: _Stream,
         replay = _replay(p, s, pred_th, pred_om, lo, end + 1)
         direction = int(trial.swings[j]["event"])
         out[j] = _event_near(replay, lo, trial.decisions[j], direction, s0)
-    del measured_z
     return out
 
 
@@ -260,7 +291,7 @@ def _closed_loop_rows(trial: _Trial, plant: PlantParameters, eps: float,
                       imu: ImuConfig, swings: int, initial: tuple[float, float]) -> tuple[
                           dict[float, dict[str, Any]], LoopResult]:
     result = run_closed_loop(trial.params, plant, initial, swings, imu=imu, eps=eps)
-    tracker = SwingTracker({k: v for k, v in zip(_names(), param_values(trial.params))})
+    tracker = SwingTracker(params_to_mapping(trial.params))
     tracker.command(int(Op.START), 0, 0.0, 0)
     rows = {}
     for t_us, decision in result.decisions:
@@ -269,18 +300,18 @@ def _closed_loop_rows(trial: _Trial, plant: PlantParameters, eps: float,
     return rows, result
 
 
-def _names() -> list[str]:
-    from legswing.sim.reference.params import PARAM_TABLE
-
-    return [info.name for info in PARAM_TABLE]
-
-
 def _f(x: Any) -> float | None:
     try:
         v = float(x)
     except (TypeError, ValueError):
         return None
     return v if math.isfinite(v) else None
+
+
+def _spread(values: Sequence[float | None]) -> float | None:
+    """The sd of the values there are (None with fewer than 3)."""
+    ok = [v for v in values if v is not None]
+    return float(np.std(ok, ddof=1)) if len(ok) >= 3 else None
 
 
 def compare_run(run_path: Path, plant_path: Path, trial: int | None = None, draws: int = DRAWS,
@@ -308,14 +339,13 @@ def compare_run(run_path: Path, plant_path: Path, trial: int | None = None, draw
     noise = sensor_noise(theta[tr.lo : tr.hi], omega[tr.lo : tr.hi], fresh[tr.lo : tr.hi])
     eps = plant_file.coulomb_smoothing
     z_meas = [_f(s["z"]) for s in tr.swings]
-    z_open = _open_loop(tr, plant, eps, stream, z_meas)
+    z_open = _open_loop(tr, plant, eps, stream)
     rng = np.random.default_rng(seed)
     open_draws = []
     for _ in range(draws):
         noisy = stream.noisy(noise, rng)
-        zm = _measured_z(tr, noisy)
-        zp = _open_loop(tr, plant, eps, noisy, zm)
-        open_draws.append([None if a is None or b is None else a - b for a, b in zip(zm, zp)])
+        open_draws.append([None if a is None or b is None else a - b for a, b in
+                           zip(_measured_z(tr, noisy), _open_loop(tr, plant, eps, noisy))])
     # closed loop: from the state at the Start, as many swings as the trial has
     rising = sum(1 for s in tr.swings if s["event"] == 1)
     initial = _state_at(tr.lo, theta, omega, stream.fresh_idx)
@@ -328,32 +358,33 @@ def compare_run(run_path: Path, plant_path: Path, trial: int | None = None, draw
                                                     seed=seed + 1 + k), rising, initial)[0]
         for k in range(draws)]
     estimate = f"b{models_of(tr.params.variant)[0]}"
-    cmp = Comparison(run_path, tr.trial if hasattr(tr, "trial") else 0, noise, estimate,
+    cmp = Comparison(run_path, int(tr.swings[0]["trial"]), noise, estimate,
                      closed_faulted=result.faulted)
-    cmp.trial = int(tr.swings[0]["trial"])
     for j, sw in enumerate(tr.swings):
         swing = float(sw["swing"])
         zm = z_meas[j]
         zo = z_open[j]
         err_o = None if zm is None or zo is None else zm - zo
-        spread_o = [d[j] for d in open_draws if d[j] is not None]
-        sd_o = float(np.std(spread_o, ddof=1)) if len(spread_o) >= 3 else None
+        sd_o = _spread([d[j] for d in open_draws])
         c = closed.get(swing)
         zc = _f(c["z"]) if c else None
         err_c = None if zm is None or zc is None or sw["event"] == 0 else zm - zc
-        spread_c = [_f(d[swing]["z"]) for d in closed_draws if swing in d]
-        spread_c = [v for v in spread_c if v is not None]
-        sd_c = float(np.std(spread_c, ddof=1)) if len(spread_c) >= 3 else None
+        sd_c = _spread([_f(d[swing]["z"]) for d in closed_draws if swing in d])
         cmp.rows.append({
             "swing": swing, "event": int(sw["event"]), "t_s": _f(sw["t_s"]) or 0.0,
             "z_meas": zm, "z_open": zo, "err_open": err_o, "sd_open": sd_o,
-            "within_open": None if err_o is None or sd_o is None else abs(err_o) <= BAND_SD * sd_o,
+            "within_open": None,
             "z_closed": zc, "err_closed": err_c, "sd_closed": sd_c,
-            "within_closed": None if err_c is None or sd_c is None else abs(err_c) <= BAND_SD * sd_c,
+            "within_closed": None,
             "u_meas": _f(sw["u_applied"]) if int(sw["acted"] or 0) else None,
             "u_closed": (_f(c["u_applied"]) if c and int(c["acted"] or 0) else None),
             "est_meas": _f(sw[estimate]), "est_closed": _f(c[estimate]) if c else None,
         })
+    for kind in ("open", "closed"):
+        k = cmp.band[kind] = band_factor(len(cmp.judged(kind)), draws)
+        for r in cmp.rows:
+            if r[f"err_{kind}"] is not None and r[f"sd_{kind}"] is not None:
+                r[f"within_{kind}"] = abs(r[f"err_{kind}"]) <= k * r[f"sd_{kind}"]
     return cmp
 
 
@@ -387,11 +418,12 @@ def plot_comparison(cmp: Comparison, path: Path) -> None:
     ax = axes[0]
     ax.plot(sw, col("z_meas"), "o", color="0.3", ms=4, label="measured")
     zo, so = col("z_open"), col("sd_open")
-    ax.errorbar(sw + 0.05, zo, yerr=BAND_SD * so, fmt="s", ms=3, color="C1", lw=0.8,
-                label=f"open loop, +-{BAND_SD:g} sd noise")
+    ko, kc = cmp.band.get("open", 3.0), cmp.band.get("closed", 3.0)
+    ax.errorbar(sw + 0.05, zo, yerr=ko * so, fmt="s", ms=3, color="C1", lw=0.8,
+                label=f"open loop, +-{ko:.2g} sd of the noise")
     zc, sc = col("z_closed"), col("sd_closed")
-    ax.errorbar(sw - 0.05, zc, yerr=BAND_SD * sc, fmt="^", ms=3, color="C0", lw=0.8,
-                label=f"closed loop, +-{BAND_SD:g} sd noise")
+    ax.errorbar(sw - 0.05, zc, yerr=kc * sc, fmt="^", ms=3, color="C0", lw=0.8,
+                label=f"closed loop, +-{kc:.2g} sd of the noise")
     ax.set_ylabel("z")
     ax.legend(fontsize=8)
     ax.set_title(f"{cmp.run.name}, trial {cmp.trial}: measured against the twin of the fitted plant",
@@ -418,13 +450,14 @@ def summary(cmp: Comparison) -> list[str]:
     def fmt(x: Any, spec: str = ".4g") -> str:
         return "-" if x is None else (("yes" if x else "NO") if isinstance(x, bool) else format(x, spec))
 
-    lines = [f"{'swing':>6} {'z meas':>9} {'z open':>9} {'err':>9} {'3sd':>8} {'ok':>3} "
-             f"{'z closed':>9} {'err':>9} {'3sd':>8} {'ok':>3} {'u meas':>7} {'u closed':>8}"]
+    ko, kc = cmp.band.get("open", 3.0), cmp.band.get("closed", 3.0)
+    lines = [f"{'swing':>6} {'z meas':>9} {'z open':>9} {'err':>9} {'band':>8} {'ok':>3} "
+             f"{'z closed':>9} {'err':>9} {'band':>8} {'ok':>3} {'u meas':>7} {'u closed':>8}"]
     for r in cmp.rows:
         if r["event"] == 0 and r["swing"] != 0:
             continue
-        three_o = None if r["sd_open"] is None else BAND_SD * r["sd_open"]
-        three_c = None if r["sd_closed"] is None else BAND_SD * r["sd_closed"]
+        three_o = None if r["sd_open"] is None else ko * r["sd_open"]
+        three_c = None if r["sd_closed"] is None else kc * r["sd_closed"]
         lines.append(f"{r['swing']:>6g} {fmt(r['z_meas']):>9} {fmt(r['z_open']):>9} "
                      f"{fmt(r['err_open'], '+.3g'):>9} {fmt(three_o, '.2g'):>8} "
                      f"{fmt(r['within_open']):>3} {fmt(r['z_closed']):>9} "
@@ -440,7 +473,9 @@ def summary(cmp: Comparison) -> list[str]:
         if err.size:
             lines.append(f"{label} prediction error: RMS {math.sqrt(float(np.mean(err ** 2))):.3g}, "
                          f"max {float(np.max(np.abs(err))):.3g} (z units) over {err.size} decisions; "
-                         f"within {BAND_SD:g} sd of the noise after swing 3: {inside}/{total}")
+                         f"after swing {AFTER_SWING:g} within {cmp.band[kind]:.2f} sd of the noise "
+                         f"(all inside {100 * CONFIDENCE:g} % of the time by noise alone): "
+                         f"{inside}/{total}, worst {cmp.worst_sd(kind):.2f} sd")
     if cmp.closed_faulted:
         lines.append("closed loop: the core faulted in the re-run (zero torque from there)")
     return lines

@@ -22,8 +22,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--plant", type=Path, required=True, metavar="PLANT.json",
                    help="the fitted plant (legswing fit)")
     p.add_argument("--trial", type=int, help="the trial to compare (default: the first)")
-    p.add_argument("--draws", type=int, default=12,
-                   help="noisy copies of the run for the noise band (default 12)")
+    p.add_argument("--draws", type=int, default=16,
+                   help="noisy copies of the run for the noise band (default 16)")
     p.add_argument("--out", type=Path, help="folder for the new compare-<stamp> folder "
                    "(default: the run folder's parent)")
     p.set_defaults(func=_compare)

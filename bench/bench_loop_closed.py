@@ -1,0 +1,130 @@
+"""The loop closed on the twin: identify, fit, tune, run and compare a hidden plant.
+
+A twin with a plant the tools are not told (HIDDEN: another bar, damping
+and springs than the rig's defaults) records an identification trial (the
+rig's default controller from rest: pulses of varying height, then the
+swing; until `legswing identify` lands this is the identification run);
+`legswing fit` fits it; `legswing tune` tunes the controller to the fit
+(checked on the fitted plant's twin); the twin of the hidden plant runs a
+trial with the tuned set; `legswing compare` predicts that trial per swing
+from the fitted plant, open loop and closed loop.
+
+Pass: on every decision after the third swing the prediction error is
+within the band of the run's own measurement noise (host/analysis/compare.py
+says how it is made: k sd, k from the number of decisions), open loop and
+closed loop. The control: the same
+trial compared with the plant sim/plant.py assumes for the bench
+(``assumed_plant_*`` lines) is outside that band on some swings.
+
+    python bench/bench_loop_closed.py [--tiny]
+
+Prints ``name: value unit`` lines; ``loop_closed: 1 pass`` (0 fail).
+``--tiny``: shorter trials and fewer noise draws (CI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from legswing.host.analysis.compare import Comparison, compare_run, write_comparison
+from legswing.host.analysis.fit import run_fit
+from legswing.host.analysis.tune import tune, write_tuned
+from legswing.host.twin.backends import NativeSih, build_flags, sih_block
+from legswing.host.twin.options import TwinSetup
+from legswing.host.twin.twin import TwinOptions, run_twin
+from legswing.sim.pendulum import Pendulum
+from legswing.sim.plant import RigConfig
+from legswing.sim.plant_model import PARAMETER_NAMES, plant_document, unit_of, write_plant_json
+from legswing.sim.reference.params import params_to_mapping
+
+# The hidden plant: a heavier, further-out added mass, more damping, the springs on.
+HIDDEN_RIG = RigConfig(added_mass=0.42, added_mass_radius=0.5, damping=0.035, springs=True)
+HIDDEN = HIDDEN_RIG.pendulum()
+ASSUMED = RigConfig().pendulum()  # what sim/plant.py states for the bench
+
+
+def hidden_backend(setup: TwinSetup) -> NativeSih:
+    """The SIH firmware with the hidden pendulum instead of the one the options describe."""
+    hidden = dataclasses.replace(setup, pendulum=Pendulum(HIDDEN.inertia, HIDDEN.gravity_moment,
+                                                          HIDDEN.damping, HIDDEN.stiffness))
+    return NativeSih(sih_block(hidden), build_flags())
+
+
+def report(prefix: str, cmp: Comparison) -> bool:
+    """Print the comparison's lines; whether every decision after swing 3 is within the band."""
+    ok = True
+    for kind in ("open", "closed"):
+        inside, total = cmp.within(kind)
+        err = cmp.errors(kind)
+        rms = float((err ** 2).mean() ** 0.5) if err.size else float("nan")
+        print(f"{prefix}{kind}_loop_decisions_compared: {total} decisions")
+        print(f"{prefix}{kind}_loop_decisions_within_noise: {inside} decisions")
+        print(f"{prefix}{kind}_loop_error_rms_after_3: {rms:.4g} rad/s")
+        print(f"{prefix}{kind}_loop_band: {cmp.band[kind]:.2f} sd")
+        print(f"{prefix}{kind}_loop_worst_error: {cmp.worst_sd(kind):.2f} sd")
+        ok &= total > 0 and inside == total
+    return ok
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tiny", action="store_true", help="short trials, few draws (CI)")
+    ap.add_argument("--keep", type=Path, help="keep the runs and results in this folder")
+    args = ap.parse_args()
+    id_swings, trial_swings, draws = (10, 10, 16) if args.tiny else (20, 25, 32)
+    work = args.keep or Path(tempfile.mkdtemp(prefix="loop-closed-"))
+    work.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+
+    ident = run_twin(TwinOptions(plant="rig", swings=id_swings, seed=1), work / "identify",
+                     backend=hidden_backend)
+    folder, fit = run_fit([ident.run], work / "fit")
+    plant_json = folder / "plant.json"
+    truth = {"inertia": HIDDEN.inertia, "gravity_moment": HIDDEN.gravity_moment,
+             "viscous": HIDDEN.damping, "stiffness": HIDDEN.stiffness}
+    for name, true in truth.items():
+        got = getattr(fit.parameters, name)
+        unit = unit_of(name, "N*m")
+        print(f"hidden_{name}: {true:.6g} {unit}")
+        print(f"fit_{name}: {got:.6g} {unit}")
+
+    tuned = tune(plant_json, draws=8 if args.tiny else 32)
+    params_path = work / "tuned_params.json"
+    write_tuned(tuned, params_path)
+    for m in tuned.models:
+        print(f"tuned_a{m.name}: {m.a:.4f} -")
+        print(f"tuned_b{m.name}: {m.b:.4f} rad/s/(N*m)")
+        print(f"tuned_u0: {m.u0:.4f} N*m")
+        print(f"tuned_b{m.name}_bound_width: {m.b_bounds[1] - m.b_bounds[0]:.4f} rad/s/(N*m)")
+    print(f"tuned_law: {int(tuned.params.law)} code")
+
+    values = json.loads(params_path.read_text())
+    trial = run_twin(TwinOptions(plant="rig", swings=trial_swings, seed=2,
+                                 params=dict(params_to_mapping(tuned.params)) | values),
+                     work / "trial", backend=hidden_backend)
+    cmp = compare_run(trial.run, plant_json, draws=draws, seed=3)
+    write_comparison(cmp, work)
+    passed = report("", cmp)
+    # The control: the same trial against the plant assumed without identification
+    # (sim/plant.py's rig defaults): the band must catch it.
+    assumed = work / "assumed_plant.json"
+    write_plant_json(assumed, plant_document(
+        {n: 0.0 for n in PARAMETER_NAMES} | {"inertia": ASSUMED.inertia,
+                                              "gravity_moment": ASSUMED.gravity_moment,
+                                              "viscous": ASSUMED.damping}, {}, 0.05))
+    report("assumed_plant_", compare_run(trial.run, assumed, draws=draws, seed=3))
+    print(f"trial_final_error: {trial.final_error_pct or 0.0:+.2f} %")
+    print(f"sensor_omega_noise: {cmp.noise.omega_sd:.4g} rad/s")
+    print(f"wall: {time.perf_counter() - t0:.1f} s")
+    print(f"loop_closed: {int(passed)} {'pass' if passed else 'fail'}")
+    return 0 if passed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
