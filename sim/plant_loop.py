@@ -94,7 +94,9 @@ class Drive:
 class LoopResult:
     """A closed-loop run: its decisions (tick time, ticks.csv names), and why it ended."""
 
-    decisions: list[tuple[int, dict[str, Any]]]  # t_us since the Start's tick, decision
+    # t_us since the Start's tick, and the decision (ticks.csv names) with the plant's true
+    # state on its tick (theta_true, omega_true): what the sensor's noise hid from the core
+    decisions: list[tuple[int, dict[str, Any]]]
     ticks: int
     faulted: bool  # the core left RUNNING (a fault: zero torque)
     errors: int  # the core's error bits at the end
@@ -134,7 +136,9 @@ def run_closed_loop(params: Params, plant: PlantParameters, initial: tuple[float
         t_us = (tick * 1000) & 0xFFFFFFFF
         out = core.step(t_us, s.theta, s.omega, s.fresh)
         if out[_INDEX["event"]] or out[_INDEX["acted"]] or out[_INDEX["adapted"]]:
-            decisions.append(((tick - start) * 1000, {n: out[_INDEX[n]] for n in DECISION}))
+            decision = {n: out[_INDEX[n]] for n in DECISION}
+            decision["theta_true"], decision["omega_true"] = stepper.theta, stepper.omega
+            decisions.append(((tick - start) * 1000, decision))
             rising += int(out[_INDEX["event"]] == 1)
         if out[_INDEX["mode"]] != Mode.RUNNING:  # a fault: the torque is zero from now on
             break

@@ -95,7 +95,7 @@ def test_tune_writes_a_set_params_load_takes(tmp_path: Path) -> None:
     write_tuned(result, out)
     loaded = load_params(out)  # the one reader of `params load`, `log --params`, `replay`
     assert (loaded.a1, loaded.b1, loaded.u0, loaded.b1_lo) == (m.a, m.b, m.u0, m.b_bounds[0])
-    assert len(result.check) == 3 and all("within" in line for line in result.check)
+    assert len(result.check) == 4 and all("within" in line for line in result.check[1:])
 
 
 def test_tune_cli_writes_and_never_overwrites(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -14,7 +14,9 @@
 3. The check: the firmware core with that set swings the fitted plant
    (:func:`legswing.sim.plant_loop.run_closed_loop`, the sensor's noise,
    ``CHECK_SEEDS`` seeds); the set is written only if no seed faults and the
-   last ``CHECK_LAST`` swings of every seed are within ``CHECK_PCT`` of z0.
+   last ``CHECK_LAST`` swings of every seed are within ``CHECK_PCT`` of z0
+   (the plant's own z at the crossing: the sensor's noise is the band's
+   business in ``compare``, not the controller's).
    Otherwise :class:`TuneRefused` says why and nothing is written.
 
 The file is a parameter file (:mod:`legswing.host.params_file`): what
@@ -36,7 +38,7 @@ from legswing.host.params_file import write_params
 from legswing.sim.imu import ImuConfig
 from legswing.sim.law_preset import LawPreset, resolve_auto, twin_preset
 from legswing.sim.motor import MotorConfig
-from legswing.sim.plant_events import draw_plants, linearize, omega_of
+from legswing.sim.plant_events import draw_plants, linearize, omega_of, z_of
 from legswing.sim.plant_loop import run_closed_loop
 from legswing.sim.plant_model import PlantFileError, PlantParameters, read_plant_json
 from legswing.sim.reference.params import (
@@ -188,11 +190,16 @@ def check_on_twin(result: TuneResult, plant: PlantParameters, eps: float, theta_
                   omega_sd: float, swings: int = CHECK_SWINGS) -> None:
     """The set on the twin of the fitted plant; TuneRefused (with why) unless every seed settles."""
     p = result.params
+    result.check.append(f"check on the fitted plant's twin: {swings} swings from "
+                        f"{'rest' if p.u_min >= 0.0 else '+30 % of z0'}, sensor noise "
+                        f"{theta_sd:.3g} rad and {omega_sd:.3g} rad/s per sample")
     for seed in range(CHECK_SEEDS):
         imu = ImuConfig(theta_noise_sd=theta_sd, omega_noise_sd=omega_sd, seed=seed)
         run = run_closed_loop(p, plant, initial_state(p), swings, imu=imu, eps=eps)
         rising = [d for _, d in run.decisions if d["event"] == 1]
-        errors = [100.0 * (float(d["z"]) - p.z0) / p.z0 for d in rising]
+        # the plant's own z at each crossing (its true speed), not the noisy measurement
+        z_true = [float(z_of(p, 1, np.array(d["omega_true"]))) for d in rising]
+        errors = [100.0 * (z - p.z0) / p.z0 for z in z_true]
         tail = errors[-CHECK_LAST:]
         worst = max((abs(e) for e in tail), default=math.inf)
         result.check.append(f"check seed {seed}: {len(rising)} swings, last {len(tail)} within "
