@@ -1,7 +1,8 @@
 """The loop closed on the twin: identify, fit, tune, run and compare a hidden plant.
 
-A twin with a plant the tools are not told (HIDDEN: another bar, damping
-and springs than the rig's defaults) records an identification trial (the
+A twin with a plant the tools are not told (HIDDEN: another bar and mass
+than the rig's, Coulomb friction, an offset and a delay; ``twin --plant
+hidden_plant.json``) records an identification trial (the
 rig's default controller from rest: pulses of varying height, then the
 swing; until `legswing identify` lands this is the identification run);
 `legswing fit` fits it; `legswing tune` tunes the controller to the fit
@@ -25,7 +26,6 @@ Prints ``name: value unit`` lines; ``loop_closed: 1 pass`` (0 fail).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import tempfile
@@ -35,25 +35,32 @@ from pathlib import Path
 from legswing.host.analysis.compare import Comparison, compare_run, write_comparison
 from legswing.host.analysis.fit import run_fit
 from legswing.host.analysis.tune import tune, write_tuned
-from legswing.host.twin.backends import NativeSih, build_flags, sih_block
-from legswing.host.twin.options import TwinSetup
 from legswing.host.twin.twin import TwinOptions, run_twin
-from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant import RigConfig
-from legswing.sim.plant_model import PARAMETER_NAMES, plant_document, unit_of, write_plant_json
+from legswing.sim.plant_model import (
+    DEFAULT_COULOMB_SMOOTHING,
+    PARAMETER_NAMES,
+    PlantParameters,
+    plant_document,
+    unit_of,
+    write_plant_json,
+)
 from legswing.sim.reference.params import params_to_mapping
 
-# The hidden plant: a heavier, further-out added mass, more damping, the springs on.
-HIDDEN_RIG = RigConfig(added_mass=0.42, added_mass_radius=0.5, damping=0.035, springs=True)
-HIDDEN = HIDDEN_RIG.pendulum()
+# The hidden plant: another bar and mass than the rig's, with every term of the model:
+# viscous and Coulomb friction, the sensor's zero 1 degree off gravity's, a 4 ms drive delay.
+HIDDEN_RIG = RigConfig(added_mass=0.42, added_mass_radius=0.5)
+HIDDEN = PlantParameters(inertia=HIDDEN_RIG.inertia(), gravity_moment=HIDDEN_RIG.gravity_moment(),
+                         viscous=0.03, coulomb=0.02, angle_offset=0.0175, torque_delay=0.004,
+                         stiffness=0.0)
 ASSUMED = RigConfig().pendulum()  # what sim/plant.py states for the bench
 
 
-def hidden_backend(setup: TwinSetup) -> NativeSih:
-    """The SIH firmware with the hidden pendulum instead of the one the options describe."""
-    hidden = dataclasses.replace(setup, pendulum=Pendulum(HIDDEN.inertia, HIDDEN.gravity_moment,
-                                                          HIDDEN.damping, HIDDEN.stiffness))
-    return NativeSih(sih_block(hidden), build_flags())
+def write_hidden(path: Path) -> Path:
+    """The hidden plant as the twin's --plant file (the tools under test never read it)."""
+    values = {n: getattr(HIDDEN, n) for n in PARAMETER_NAMES}
+    write_plant_json(path, plant_document(values, {}, DEFAULT_COULOMB_SMOOTHING))
+    return path
 
 
 def report(prefix: str, cmp: Comparison) -> bool:
@@ -82,14 +89,12 @@ def main() -> int:
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
 
-    ident = run_twin(TwinOptions(plant="rig", swings=id_swings, seed=1), work / "identify",
-                     backend=hidden_backend)
+    hidden = str(write_hidden(work / "hidden_plant.json"))
+    ident = run_twin(TwinOptions(plant=hidden, swings=id_swings, seed=1), work / "identify")
     folder, fit = run_fit([ident.run], work / "fit")
     plant_json = folder / "plant.json"
-    truth = {"inertia": HIDDEN.inertia, "gravity_moment": HIDDEN.gravity_moment,
-             "viscous": HIDDEN.damping, "stiffness": HIDDEN.stiffness}
-    for name, true in truth.items():
-        got = getattr(fit.parameters, name)
+    for name in PARAMETER_NAMES:
+        true, got = getattr(HIDDEN, name), getattr(fit.parameters, name)
         unit = unit_of(name, "N*m")
         print(f"hidden_{name}: {true:.6g} {unit}")
         print(f"fit_{name}: {got:.6g} {unit}")
@@ -105,9 +110,9 @@ def main() -> int:
     print(f"tuned_law: {int(tuned.params.law)} code")
 
     values = json.loads(params_path.read_text())
-    trial = run_twin(TwinOptions(plant="rig", swings=trial_swings, seed=2,
+    trial = run_twin(TwinOptions(plant=hidden, swings=trial_swings, seed=2,
                                  params=dict(params_to_mapping(tuned.params)) | values),
-                     work / "trial", backend=hidden_backend)
+                     work / "trial")
     cmp = compare_run(trial.run, plant_json, draws=draws, seed=3)
     write_comparison(cmp, work)
     passed = report("", cmp)

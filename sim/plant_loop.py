@@ -8,13 +8,12 @@ Each 1 kHz tick, as the Teensy loop and :mod:`legswing.sim.tick_loop` do it:
    filters, detects crossings, adapts and sets the pulse;
 3. the drive limits the joint torque (one-way cable: a cable cannot push);
 4. the plant of :data:`legswing.sim.plant_model.MODEL` (Coulomb friction,
-   offset, delay included) advances one tick: the fit's own RK4 step under a
-   torque held over the tick, delayed as
-   :func:`legswing.sim.plant_model.delayed_torque` delays it, so the closed
-   loop and the fit's open-loop replay are one model.
-
-Python steps the plant because the C++ plant has no Coulomb term, offset or
-delay yet (issue 21 item 1); swapping it in changes only :class:`PlantStepper`.
+   offset, delay included) advances one tick: the one C++ plant's RK4 step
+   (tick_plant.hpp ``model_rk4_step``, through
+   ``legswing._native.plant_model_rk4_step``) under a torque held over the
+   tick, delayed as tick_plant.hpp and
+   :func:`legswing.sim.plant_model.delayed_torque` delay it, so the closed
+   loop, the fit's open-loop replay and the twin are one model.
 
 The decisions come back as ``(t_us, decision)`` with the ticks.csv decision
 column names: the host numbers them as ``swings.csv`` does (its
@@ -44,7 +43,7 @@ _INDEX = {n: i for i, n in enumerate(_OUT)}
 
 
 class PlantStepper:
-    """The fitted plant, one tick at a time (scalar RK4, the fit's scheme and torque hold)."""
+    """The fitted plant, one tick at a time (the C++ plant's RK4 step, its delay and hold)."""
 
     def __init__(self, p: PlantParameters, theta: float, omega: float, dt: float = TICK_S,
                  eps: float = DEFAULT_COULOMB_SMOOTHING) -> None:
@@ -57,25 +56,16 @@ class PlantStepper:
         self._f = delay - self._m
         self._past: deque[float] = deque([0.0] * (self._m + 2), maxlen=self._m + 2)
 
-    def _accel(self, th: float, om: float, u: float) -> float:
-        p = self.p
-        return (u - p.viscous * om - p.coulomb * math.tanh(om / self.eps)
-                - p.gravity_moment * math.sin(th - p.angle_offset) - p.stiffness * th) / p.inertia
-
     def step(self, torque: float) -> None:
         """Advance one tick; ``torque`` is the joint torque commanded on this tick."""
+        from legswing import _native  # type: ignore[attr-defined]  # compiled extension
+
         self._past.append(torque)  # [-1] this tick's, [-1 - m] m ticks ago
         u = (1.0 - self._f) * self._past[-1 - self._m] + self._f * self._past[-2 - self._m]
-        h, th, om = self.dt, self.theta, self.omega
-        a1 = self._accel(th, om, u)
-        th2, om2 = th + 0.5 * h * om, om + 0.5 * h * a1
-        a2 = self._accel(th2, om2, u)
-        th3, om3 = th + 0.5 * h * om2, om + 0.5 * h * a2
-        a3 = self._accel(th3, om3, u)
-        th4, om4 = th + h * om3, om + h * a3
-        a4 = self._accel(th4, om4, u)
-        self.theta = th + h / 6.0 * (om + 2.0 * om2 + 2.0 * om3 + om4)
-        self.omega = om + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        p = self.p
+        self.theta, self.omega = _native.plant_model_rk4_step(
+            p.inertia, p.gravity_moment, p.viscous, p.coulomb, self.eps, p.angle_offset,
+            p.stiffness, self.theta, self.omega, u, self.dt)
 
 
 @dataclass(frozen=True)

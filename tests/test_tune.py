@@ -1,7 +1,7 @@
 """``legswing tune`` and its parts: the fitted plant's twin, its linearisation, the tuned set.
 
 Expected values name their source: the plant stepper against the fit's own
-simulation (sim/plant_model.simulate, same RK4, exact up to rounding); the
+simulation (sim/plant_model.simulate: the same C++ RK4 step, exact); the
 fitted-plant linearisation against sim/linearize.py's native engine on a
 plain pendulum (an order-18 Taylor integrator, a different method: agreement
 to its step's error).
@@ -60,8 +60,7 @@ def test_the_plant_stepper_is_the_fits_simulation() -> None:
     stepper = PlantStepper(RIG, 0.4, -0.5)
     for k, torque in enumerate(u):
         stepper.step(float(torque))
-        assert stepper.theta == pytest.approx(th[k + 1], abs=1e-12)
-        assert stepper.omega == pytest.approx(om[k + 1], abs=1e-12)
+        assert (stepper.theta, stepper.omega) == (th[k + 1], om[k + 1])  # the one C++ plant, exact
 
 
 def test_the_fitted_plant_linearisation_is_the_papers_on_a_plain_pendulum() -> None:

@@ -101,9 +101,10 @@ class Comparison:
     band: dict[str, float] = field(default_factory=dict)  # k per kind (open, closed)
 
     def judged(self, kind: str, after: float = AFTER_SWING) -> list[dict[str, Any]]:
-        """The rows after swing ``after`` with an error and a noise sd of ``kind``."""
-        return [r for r in self.rows if r["swing"] > after and r[f"err_{kind}"] is not None
-                and r[f"sd_{kind}"] is not None]
+        """The events after swing ``after`` that the run measured: each must be predicted
+        (a prediction without the event, or without a noise sd, is outside the band)."""
+        return [r for r in self.rows if r["swing"] > after and r["event"] != 0
+                and r["z_meas"] is not None]
 
     def errors(self, kind: str, after: float = AFTER_SWING) -> np.ndarray:
         return np.array([r[f"err_{kind}"] for r in self.rows if r["swing"] > after
@@ -116,8 +117,9 @@ class Comparison:
 
     def worst_sd(self, kind: str) -> float:
         """The largest |error| / sd of the decisions judged (nan if none)."""
-        return max((abs(r[f"err_{kind}"]) / r[f"sd_{kind}"] for r in self.judged(kind)
-                    if r[f"sd_{kind}"] > 0), default=math.nan)
+        return max((abs(r[f"err_{kind}"]) / r[f"sd_{kind}"] if r[f"err_{kind}"] is not None
+                    and r[f"sd_{kind}"] else math.inf for r in self.judged(kind)),
+                   default=math.nan)
 
 
 def band_factor(decisions: int, draws: int, confidence: float = CONFIDENCE) -> float:
@@ -271,8 +273,17 @@ def _open_loop(trial: _Trial, plant: PlantParameters, eps: float, s: _Stream) ->
         pred_th, pred_om = _held(pred_th, fresh), _held(pred_om, fresh)
         replay = _replay(p, s, pred_th, pred_om, lo, end + 1)
         direction = int(trial.swings[j]["event"])
-        out[j] = _event_near(replay, lo, trial.decisions[j], direction, s0)
+        out[j] = _first_event(replay, lo, direction, s0)
     return out
+
+
+def _first_event(out: Mapping[str, np.ndarray], offset: int, direction: int,
+                 after: int) -> float | None:
+    """z of the first event of ``direction`` after tick ``after`` in a replay from ``offset``
+    (None: the prediction has none within its tail, TAIL_S past the measured one)."""
+    ev = np.flatnonzero(np.asarray(out["event"]) == direction) + offset
+    ev = ev[ev > after]
+    return float(out["z"][int(ev[0]) - offset]) if ev.size else None
 
 
 def _measured_z(trial: _Trial, s: _Stream) -> list[float | None]:
@@ -383,8 +394,9 @@ def compare_run(run_path: Path, plant_path: Path, trial: int | None = None, draw
     for kind in ("open", "closed"):
         k = cmp.band[kind] = band_factor(len(cmp.judged(kind)), draws)
         for r in cmp.rows:
-            if r[f"err_{kind}"] is not None and r[f"sd_{kind}"] is not None:
-                r[f"within_{kind}"] = abs(r[f"err_{kind}"]) <= k * r[f"sd_{kind}"]
+            err, sd = r[f"err_{kind}"], r[f"sd_{kind}"]
+            if r["event"] != 0 and r["z_meas"] is not None:
+                r[f"within_{kind}"] = err is not None and sd is not None and abs(err) <= k * sd
     return cmp
 
 
