@@ -82,6 +82,15 @@ def valid_params(draw: st.DrawFn) -> Params:
         consist_rms_max=draw(st.floats(0.001, 0.2)), consist_ratio=draw(st.floats(0.0, 1.5)),
     )
     updates["rls_p_max"] = updates["rls_p0"] * draw(st.floats(1.0, 100.0))
+    # Issue 21: the identification trial in place of the law, now and then.
+    if draw(st.sampled_from([0, 0, 0, 1])):
+        amp = draw(st.floats(0.1, 1.9))
+        updates.update(
+            ident=1, ident_torque=max(0.01, updates["u_max"] * draw(st.floats(0.1, 1.0))),
+            ident_pulse_s=draw(st.floats(0.01, 0.5)), ident_pulses=draw(st.integers(1, 32)),
+            ident_omega=draw(st.floats(0.05, 5.0)), ident_amp=amp,
+            ident_end_amp=amp * draw(st.floats(0.0, 0.9)), ident_max_s=draw(st.floats(1.0, 5.0)),
+        )
     p = dataclasses.replace(p, **updates)
     assert validate(p) == ParamStatus.OK, validate(p)
     return p

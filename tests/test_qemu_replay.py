@@ -118,6 +118,12 @@ CASES = [
          lambda: swinging_stream(10_000, seed=11, amplitude=0.5, period_s=2.5, noise=0.05),
          lambda o: bool(np.any(o["event"] != 0)) and bool(np.any(o["acted"] != 0))
          and not np.any(o["errors"])),
+    Case("identification trial (ident = 1)",
+         Params(ident=1, ident_torque=1.0, ident_pulse_s=0.2, ident_pulses=5, ident_omega=1.5,
+                ident_amp=0.9, ident_end_amp=0.3, ident_max_s=10.0),
+         lambda: swinging_stream(12_000, seed=21, amplitude=1.1, period_s=0.8, noise=0.004),
+         lambda o: int(np.count_nonzero(o["acted"])) == 5 and o["mode"][-1] == 0
+         and int(o["mode"][9_000]) == 1 and int(o["mode"][10_100]) == 0),
     Case("micros() wrap-around", Params(),
          lambda: swinging_stream(10_000, seed=12, t0_us=2**32 - 4_000_000),
          lambda o: bool(np.any(np.diff(o["t_us"].astype(np.int64)) < 0)) and o["errors"][-1] == 0),

@@ -118,11 +118,15 @@ def held_torque(reported: np.ndarray, acted: np.ndarray, pulse_ticks: int | None
 
 
 def _pulse_ticks(run: Path) -> int | None:
-    """The run's pulse duration t_s in 1 kHz ticks, from run.json; None if it does not say."""
+    """The run's pulse duration in 1 kHz ticks, from run.json; None if it does not say.
+
+    t_s, or ident_pulse_s in an identification trial (ident = 1).
+    """
     import json
 
     try:
-        t_s = json.loads((run / "run.json").read_text(encoding="utf-8"))["params"]["t_s"]
+        params = json.loads((run / "run.json").read_text(encoding="utf-8"))["params"]
+        t_s = params["ident_pulse_s"] if params.get("ident", 0) == 1 else params["t_s"]
         return int(round(float(t_s) / TICK_S)) if float(t_s) > 0 else None
     except (OSError, ValueError, KeyError, TypeError):
         return None

@@ -42,6 +42,7 @@ _COMMANDS: tuple[str, ...] = (
     "legswing.host.cli.analysis",
     "legswing.host.cli.check",
     "legswing.host.cli.fit",
+    "legswing.host.cli.identify",
 )
 # The subcommands each of them registers (tests/test_errors.py checks this
 # against the modules): main() imports only the module of the command given,
@@ -63,6 +64,7 @@ _OWNERS: dict[str, str] = {
     "verify": "legswing.host.cli.analysis",
     "check": "legswing.host.cli.check",
     "fit": "legswing.host.cli.fit",
+    "identify": "legswing.host.cli.identify",
 }
 
 

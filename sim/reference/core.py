@@ -4,7 +4,8 @@ Tick order, as in core.cpp:
   1. timestamp check, hardware fault flags, sample validation -> error bits
   2. fresh valid sample: filter, then crossing detection
   3. stale and plausibility checks; any error bit -> FAULT, pulse cut, torque 0
-  4. RUNNING: start event (once) or crossing -> adaptive law -> new pulse
+  4. RUNNING: start event (once) or crossing -> adaptive law -> new pulse;
+     with ident = 1 the identification trial instead (ident.py)
   5. pulse output: U for t_s after the event tick, then 0
   6. any non-finite output -> NUMERIC, FAULT, torque 0
 """
@@ -29,6 +30,7 @@ from legswing.sim.reference.event_detector import (
     detector_update,
 )
 from legswing.sim.reference.filter import ExpFilter, filter_reset, filter_update
+from legswing.sim.reference.ident import IdentState, ident_reset, ident_step
 from legswing.sim.reference.numeric import abs_value, i32, is_finite, u32
 from legswing.sim.reference.params import Params, ParamStatus, Perf, set_param, validate
 from legswing.sim.reference.plausibility import (
@@ -65,6 +67,7 @@ class State:
     detector: EventDetector = field(default_factory=EventDetector)
     plaus: Plausibility = field(default_factory=Plausibility)
     adapt: AdaptState = field(default_factory=AdaptState)
+    ident: IdentState = field(default_factory=IdentState)
     pulse: Pulse = field(default_factory=Pulse)
 
 
@@ -130,6 +133,21 @@ def _output_finite(o: Output) -> bool:
     return ok
 
 
+def _ident_tick(p: Params, s: State, t_us: int, sampled: bool, out: Output) -> None:
+    """Step 4 of an identification trial: its pulses and its end (core.cpp ident_tick)."""
+    r = ident_step(p, s.ident, t_us, sampled, s.theta_f.primed, s.theta_f.value,
+                   s.omega_f.value, s.pulse.active)
+    if r.done:
+        s.pulse.active = False
+        s.start_pending = False
+        s.mode = Mode.IDLE
+        return
+    if r.fire:
+        s.start_pending = False
+        s.pulse = Pulse(True, t_us, p.ident_torque, p.ident_torque)
+        out.acted = 1
+
+
 def core_reset(s: State, p: Params) -> None:
     s.mode = Mode.IDLE
     s.errors = 0
@@ -144,6 +162,7 @@ def core_reset(s: State, p: Params) -> None:
     detector_reset(s.detector)
     plaus_reset(s.plaus)
     adapt_reset(s.adapt, p)
+    ident_reset(s.ident)
     s.pulse = Pulse()
 
 
@@ -193,7 +212,8 @@ def core_step(
     if fresh and bad_sample != 0:
         detector_reset(s.detector)
         plaus_break(s.plaus)
-    if fresh and bad_sample == 0:
+    sampled = fresh and bad_sample == 0
+    if sampled:
         s.last_fresh_us = t_us
         plaus_sample(p, s.plaus, t_us, theta, omega)
         th = filter_update(s.theta_f, theta, p.alpha_theta)
@@ -217,7 +237,9 @@ def core_step(
 
     # 4. Controller; a trial started at the bottom treats the start as a
     # rising crossing with the current speed (see core.cpp).
-    if s.mode == Mode.RUNNING:
+    if s.mode == Mode.RUNNING and p.ident != 0:
+        _ident_tick(p, s, t_us, sampled, out)
+    elif s.mode == Mode.RUNNING:
         r = EventResult()
         if crossing.direction != 0:
             s.start_pending = False
@@ -236,7 +258,8 @@ def core_step(
         out.pred_error = r.pred_error
 
     # 5. Pulse: constant torque for t_s from the tick that set it.
-    if s.pulse.active and not (_elapsed_us(t_us, s.pulse.start_us) < p.t_s * 1e6):
+    pulse_s = p.ident_pulse_s if p.ident != 0 else p.t_s
+    if s.pulse.active and not (_elapsed_us(t_us, s.pulse.start_us) < pulse_s * 1e6):
         s.pulse.active = False
     on = s.mode == Mode.RUNNING and s.pulse.active
     out.u_cmd = s.pulse.u_cmd if on else 0.0
@@ -265,6 +288,7 @@ def core_start(s: State, p: Params) -> CommandStatus:
     if validate(p) != ParamStatus.OK:
         return CommandStatus.INVALID_PARAMS
     adapt_reset(s.adapt, p)
+    ident_reset(s.ident)
     s.pulse.active = False
     s.start_pending = True
     s.mode = Mode.RUNNING

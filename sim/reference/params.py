@@ -105,6 +105,8 @@ def validate(p: Params) -> ParamStatus:
         or p.u_min < -p.torque_limit
     ):
         return ParamStatus.LIMITS
+    if p.ident != 0 and (p.ident_torque < p.u_min or p.ident_torque > p.u_max):
+        return ParamStatus.LIMITS
     if not _filter_gain_ok(p.alpha_theta) or not _filter_gain_ok(p.alpha_omega):
         return ParamStatus.FILTER
     if (
@@ -115,6 +117,8 @@ def validate(p: Params) -> ParamStatus:
     ):
         return ParamStatus.SAFETY
     if not (p.host_timeout_s == 0.0 or p.host_timeout_s >= HOST_TIMEOUT_MIN):
+        return ParamStatus.SAFETY
+    if p.ident != 0 and not (p.ident_end_amp < p.ident_amp < p.theta_max):
         return ParamStatus.SAFETY
     if not (p.m_hat > 0.0) or not (p.l_hat > 0.0):
         return ParamStatus.MODEL

@@ -92,6 +92,17 @@ PARAMS: tuple[tuple[str, str], ...] = (
     ('consist_rms_max', 'D'),
     ('consist_ratio', 'D'),
     ('host_timeout_s', 'D'),
+    ('reserved_67', 'U8'),
+    ('reserved_68', 'U8'),
+    ('reserved_69', 'U8'),
+    ('ident', 'U8'),
+    ('ident_torque', 'D'),
+    ('ident_pulse_s', 'D'),
+    ('ident_pulses', 'U8'),
+    ('ident_omega', 'D'),
+    ('ident_amp', 'D'),
+    ('ident_end_amp', 'D'),
+    ('ident_max_s', 'D'),
 )
 PARAM_NAMES: tuple[str, ...] = tuple(name for name, _ in PARAMS)
 PARAM_IDS: dict[str, int] = {name: i for i, name in enumerate(PARAM_NAMES)}

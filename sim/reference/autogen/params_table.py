@@ -675,6 +675,105 @@ PARAM_TABLE: tuple[ParamInfo, ...] = (
         (),
         (),
     ),
+    ParamInfo(
+        'reserved_67', 'U8', 0.0, '-',
+        'reserved (id allocated to another branch)',
+        0.0, 0.0, 'reserved',
+        'nothing (a placeholder id)',
+        'always 0',
+        (),
+        (),
+    ),
+    ParamInfo(
+        'reserved_68', 'U8', 0.0, '-',
+        'reserved (id allocated to another branch)',
+        0.0, 0.0, 'reserved',
+        'nothing (a placeholder id)',
+        'always 0',
+        (),
+        (),
+    ),
+    ParamInfo(
+        'reserved_69', 'U8', 0.0, '-',
+        'reserved (id allocated to another branch)',
+        0.0, 0.0, 'reserved',
+        'nothing (a placeholder id)',
+        'always 0',
+        (),
+        (),
+    ),
+    ParamInfo(
+        'ident', 'U8', 0.0, '-',
+        '1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller',
+        0.0, 1.0, 'identification',
+        "the core's trial (core.cpp): the identification trial in place of the law (ident.cpp)",
+        'a flag; off by default, so every controller trial is as before',
+        (('off', 0), ('on', 1)),
+        (),
+    ),
+    ParamInfo(
+        'ident_torque', 'D', 1.0, 'N*m',
+        'joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits)',
+        0.01, 100.0, 'identification',
+        'the identification trial (ident.cpp)',
+        "inside the drive's limits so the pulse is the torque asked for (a saturated pulse's torque is not known)",
+        (),
+        (('ident', (1,)),),
+    ),
+    ParamInfo(
+        'ident_pulse_s', 'D', 0.25, 's',
+        'length of every identification pulse',
+        0.01, 2.0, 'identification',
+        'the identification trial (ident.cpp)',
+        'a few IMU samples (10 ms) up to about a swing of the slowest pendulum',
+        (),
+        (('ident', (1,)),),
+    ),
+    ParamInfo(
+        'ident_pulses', 'U8', 8.0, '-',
+        'pulses in the trial: the first from rest at the Start, the others near turning points',
+        1.0, 32.0, 'identification',
+        'the identification trial (ident.cpp)',
+        "at least the one from rest; 32 bounds the trial's excitation",
+        (),
+        (('ident', (1,)),),
+    ),
+    ParamInfo(
+        'ident_omega', 'D', 0.6, 'rad/s',
+        'a later pulse fires when omega, negative, is slower than this near a turning point',
+        0.05, 10.0, 'identification',
+        'the identification trial (ident.cpp)',
+        "above the gyro's noise (0.05 rad/s sd), below the swing's peak speed",
+        (),
+        (('ident', (1,)),),
+    ),
+    ParamInfo(
+        'ident_amp', 'D', 1.2, 'rad',
+        'amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one)',
+        0.05, 3.0, 'identification',
+        'the identification trial (ident.cpp)',
+        'above the 1 rad the decay is timed from; below theta_max (ParamStatus safety)',
+        (),
+        (('ident', (1,)),),
+    ),
+    ParamInfo(
+        'ident_end_amp', 'D', 0.3, 'rad',
+        'after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety)',
+        0.0, 3.0, 'identification',
+        'the identification trial (ident.cpp)',
+        'small swings: where the free decay has nothing left to show',
+        (),
+        (('ident', (1,)),),
+    ),
+    ParamInfo(
+        'ident_max_s', 'D', 120.0, 's',
+        'the identification trial ends (torque off, idle) at the latest this long after its Start',
+        1.0, 600.0, 'identification',
+        'the identification trial (ident.cpp)',
+        'a trial always ends by itself, even on a pendulum that never swings down to ident_end_amp',
+        (),
+        (('ident', (1,)),),
+    ),
 )
 
 
@@ -749,6 +848,17 @@ class Params:
     consist_rms_max: float = 0.02  # consistency: RMS of d(theta) - omega*dt above this (+ ratio) is a fault (rad)
     consist_ratio: float = 0.5  # consistency: the limit grows by this share of the gyro increment's RMS
     host_timeout_s: float = 1.0  # host-link watchdog: a trial the logger's Heartbeat armed stops (link fault) after this long without a host frame; 0 = off, else >= 0.25 (s)
+    reserved_67: int = 0  # reserved (id allocated to another branch)
+    reserved_68: int = 0  # reserved (id allocated to another branch)
+    reserved_69: int = 0  # reserved (id allocated to another branch)
+    ident: int = 0  # 1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller
+    ident_torque: float = 1.0  # joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits) (N*m)
+    ident_pulse_s: float = 0.25  # length of every identification pulse (s)
+    ident_pulses: int = 8  # pulses in the trial: the first from rest at the Start, the others near turning points
+    ident_omega: float = 0.6  # a later pulse fires when omega, negative, is slower than this near a turning point (rad/s)
+    ident_amp: float = 1.2  # amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one) (rad)
+    ident_end_amp: float = 0.3  # after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety) (rad)
+    ident_max_s: float = 120.0  # the identification trial ends (torque off, idle) at the latest this long after its Start (s)
 
 
 __all__ = ['ParamInfo', 'PARAM_TABLE', 'Params', 'Perf', 'Formulation', 'Law', 'MeasFilter', 'RlsProj', 'RlsP0Shape']

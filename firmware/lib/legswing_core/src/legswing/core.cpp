@@ -61,6 +61,24 @@ bool output_finite(const Output& o) {
   return ok;
 }
 
+// Step 4 of an identification trial: its pulses (of known torque, inside
+// [u_min, u_max] by validate()) and its end, which stops the trial by itself.
+void ident_tick(const Params& p, State* s, uint32_t t_us, bool sampled, Output* out) {
+  const IdentStep r = ident_step(p, &s->ident, t_us, sampled, s->theta_f.primed, s->theta_f.value,
+                                 s->omega_f.value, s->pulse.active);
+  if (r.done) {
+    s->pulse.active = false;
+    s->start_pending = false;
+    s->mode = kModeIdle;
+    return;
+  }
+  if (r.fire) {
+    s->start_pending = false;
+    s->pulse = {true, t_us, p.ident_torque, p.ident_torque};
+    out->acted = 1;
+  }
+}
+
 }  // namespace
 
 void core_reset(State* s, const Params& p) {
@@ -77,6 +95,7 @@ void core_reset(State* s, const Params& p) {
   detector_reset(&s->detector);
   plaus_reset(&s->plaus);
   adapt_reset(&s->adapt, p);
+  ident_reset(&s->ident);
   s->pulse = {false, 0, 0.0, 0.0};
 }
 
@@ -111,7 +130,8 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
     detector_reset(&s->detector);
     plaus_break(&s->plaus);
   }
-  if (in.fresh && bad_sample == 0) {
+  const bool sampled = in.fresh && bad_sample == 0;
+  if (sampled) {
     s->last_fresh_us = in.t_us;
     plaus_sample(p, &s->plaus, in.t_us, in.theta, in.omega);
     const double th = filter_update(&s->theta_f, in.theta, p.alpha_theta);
@@ -141,7 +161,9 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   // rest at theta = 0, where no crossing happens by itself) treats the
   // start as a rising crossing with the current speed: the law then sees
   // dz = z - z0 and kicks the pendulum with its own deadbeat pulse.
-  if (s->mode == kModeRunning) {
+  if (s->mode == kModeRunning && p.ident != 0) {
+    ident_tick(p, s, in.t_us, sampled, out);
+  } else if (s->mode == kModeRunning) {
     EventResult r = {false, 0, 0.0, 0.0, 0.0, 0.0, 0.0, false};
     if (crossing.direction != 0) {
       s->start_pending = false;
@@ -163,7 +185,8 @@ void core_step(const Params& p, State* s, const Input& in, Output* out) {
   }
 
   // 5. Pulse: constant torque for t_s from the tick that set it.
-  if (s->pulse.active && !(elapsed_us(in.t_us, s->pulse.start_us) < p.t_s * 1e6)) {
+  const double pulse_s = p.ident != 0 ? p.ident_pulse_s : p.t_s;
+  if (s->pulse.active && !(elapsed_us(in.t_us, s->pulse.start_us) < pulse_s * 1e6)) {
     s->pulse.active = false;
   }
   const bool on = s->mode == kModeRunning && s->pulse.active;
@@ -192,6 +215,7 @@ CommandStatus core_start(State* s, const Params& p) {
   if (s->mode == kModeRunning) return kCmdRunning;
   if (validate(p) != kParamOk) return kCmdInvalidParams;
   adapt_reset(&s->adapt, p);
+  ident_reset(&s->ident);
   s->pulse.active = false;
   s->start_pending = true;
   s->mode = kModeRunning;

@@ -10,7 +10,8 @@
 //   2. fresh valid sample: filter, then crossing detection
 //   3. stale and plausibility checks (plausibility.hpp); any error bit ->
 //      FAULT, pulse cut, torque 0
-//   4. RUNNING: start event (once) or crossing -> adaptive law -> new pulse
+//   4. RUNNING: start event (once) or crossing -> adaptive law -> new pulse;
+//      with ident = 1 the identification trial instead (ident.hpp)
 //   5. pulse output: U for t_s after the event tick, then 0
 //   6. any non-finite output -> kErrNumeric, FAULT, torque 0
 #pragma once
@@ -21,6 +22,7 @@
 #include "legswing/errors.hpp"
 #include "legswing/event_detector.hpp"
 #include "legswing/filter.hpp"
+#include "legswing/ident.hpp"
 #include "legswing/params.hpp"
 #include "legswing/plausibility.hpp"
 
@@ -64,6 +66,7 @@ struct State {
   EventDetector detector;
   Plausibility plaus;
   AdaptState adapt;
+  IdentState ident;  ///< the identification trial (p.ident = 1)
   Pulse pulse;
 };
 

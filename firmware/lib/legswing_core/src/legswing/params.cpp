@@ -113,12 +113,18 @@ ParamStatus validate(const Params& p) {
       p.u_min < -p.torque_limit) {
     return kParamLimits;
   }
+  // An identification pulse is the torque asked for only inside the drive's limits.
+  if (p.ident != 0 && (p.ident_torque < p.u_min || p.ident_torque > p.u_max)) return kParamLimits;
   if (!filter_gain_ok(p.alpha_theta) || !filter_gain_ok(p.alpha_omega)) return kParamFilter;
   if (!(p.theta_arm > 0.0) || !(p.theta_max > p.theta_arm) || !(p.omega_max > 0.0) ||
       !(p.stale_timeout > 0.0)) {
     return kParamSafety;
   }
   if (!(p.host_timeout_s == 0.0 || p.host_timeout_s >= kHostTimeoutMin)) return kParamSafety;
+  // The pulses aim below the sensor's range, and the decay ends below their aim.
+  if (p.ident != 0 && !(p.ident_end_amp < p.ident_amp && p.ident_amp < p.theta_max)) {
+    return kParamSafety;
+  }
   if (!(p.m_hat > 0.0) || !(p.l_hat > 0.0)) return kParamModel;
   if (!all_in_range(p)) return kParamRange;
   return kParamOk;

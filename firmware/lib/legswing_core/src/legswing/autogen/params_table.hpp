@@ -74,7 +74,18 @@
   X(consist_gain, D, 0.02, 0.01, 1.0, "-", "consistency: weight of a fresh sample in the running mean squares") \
   X(consist_rms_max, D, 0.02, 0.001, 0.2, "rad", "consistency: RMS of d(theta) - omega*dt above this (+ ratio) is a fault") \
   X(consist_ratio, D, 0.5, 0.0, 1.5, "-", "consistency: the limit grows by this share of the gyro increment's RMS") \
-  X(host_timeout_s, D, 1.0, 0.0, 10.0, "s", "host-link watchdog: a trial the logger's Heartbeat armed stops (link fault) after this long without a host frame; 0 = off, else >= 0.25")
+  X(host_timeout_s, D, 1.0, 0.0, 10.0, "s", "host-link watchdog: a trial the logger's Heartbeat armed stops (link fault) after this long without a host frame; 0 = off, else >= 0.25") \
+  X(reserved_67, U8, 0, 0, 0, "-", "reserved (id allocated to another branch)") \
+  X(reserved_68, U8, 0, 0, 0, "-", "reserved (id allocated to another branch)") \
+  X(reserved_69, U8, 0, 0, 0, "-", "reserved (id allocated to another branch)") \
+  X(ident, U8, 0, 0, 1, "-", "1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller") \
+  X(ident_torque, D, 1.0, 0.01, 100.0, "N*m", "joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits)") \
+  X(ident_pulse_s, D, 0.25, 0.01, 2.0, "s", "length of every identification pulse") \
+  X(ident_pulses, U8, 8, 1, 32, "-", "pulses in the trial: the first from rest at the Start, the others near turning points") \
+  X(ident_omega, D, 0.6, 0.05, 10.0, "rad/s", "a later pulse fires when omega, negative, is slower than this near a turning point") \
+  X(ident_amp, D, 1.2, 0.05, 3.0, "rad", "amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one)") \
+  X(ident_end_amp, D, 0.3, 0.0, 3.0, "rad", "after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety)") \
+  X(ident_max_s, D, 120.0, 1.0, 600.0, "s", "the identification trial ends (torque off, idle) at the latest this long after its Start")
 
 // X(name, last): a parameter with named codes; above `last` is kParamBadEnum.
 #define LEGSWING_PARAM_ENUMS(X) \
@@ -85,7 +96,8 @@
   X(law, 1) \
   X(meas_filter, 1) \
   X(rls_proj, 1) \
-  X(rls_p0_shape, 1)
+  X(rls_p0_shape, 1) \
+  X(ident, 1)
 
 namespace legswing {
 

@@ -1,0 +1,166 @@
+"""`twin --serve` + `identify` + `fit` on plants nobody tuned to (issue 21, Must show).
+
+For each plant drawn from a box (added mass and viscous friction of the
+rig today; inertia, Coulomb friction and offset once the twin takes
+``--plant P.json``), and each IMU seed: the served twin of that plant on a
+pty, ``legswing identify`` against it (its run folder), ``legswing fit`` of
+that run alone; then the fitted I and G against the truth, and the time the
+fitted plant's free decay takes from 1 rad to 0.4 rad against the true
+plant's. A plant with its viscous term switched off (c = 0) must come back
+flagged: "viscous" among the terms without effect.
+
+    python bench/bench_identify_twin.py [--tiny] [--plants N] [--seeds S]
+
+Prints ``name: value unit`` lines: per run the errors, then the worst over
+all runs and whether every run met the targets (I, G within 2 %, decay time
+within 5 %). Wall-clock bound: the served twin runs in real time, about
+``--max-s`` + 5 s per run. ``--tiny``: one plant, one seed (CI).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import math
+import tempfile
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from legswing.host.analysis.fit import run_fit
+from legswing.host.ident.trial import IdentifyOptions, run_identify
+from legswing.host.twin.serve import serve
+from legswing.host.twin.twin import TwinOptions
+from legswing.sim.plant import RigConfig
+from legswing.sim.plant_fit import FitResult
+from legswing.sim.plant_model import PlantParameters, simulate
+
+BOX_SEED = 2112  # the plants' draw: not a plant anything was tuned on
+MASS_BOX = (0.2, 0.8)  # kg added to the rig's bar
+DAMPING_BOX = (0.03, 0.09)  # N*m*s/rad
+TARGET_IG_PCT = 2.0
+TARGET_DECAY_PCT = 5.0
+DECAY_FROM, DECAY_TO = 1.0, 0.4  # rad
+MAX_S = 30.0  # the identification trial's bound on the twin (s)
+
+
+@dataclasses.dataclass(frozen=True)
+class Plant:
+    name: str
+    added_mass: float
+    damping: float
+
+    def truth(self) -> PlantParameters:
+        rig = RigConfig(added_mass=self.added_mass, damping=self.damping)
+        return PlantParameters(rig.inertia(), rig.gravity_moment(), rig.damping, 0.0, 0.0, 0.0,
+                               rig.stiffness())
+
+    def options(self, seed: int) -> TwinOptions:
+        return TwinOptions(plant="rig", mass=self.added_mass, damping=self.damping, seed=seed)
+
+
+def box_plants(n: int) -> list[Plant]:
+    rng = np.random.default_rng(BOX_SEED)
+    out = []
+    for k in range(n):
+        m = float(rng.uniform(*MASS_BOX))
+        c = float(rng.uniform(*DAMPING_BOX))
+        out.append(Plant(f"box{k}", round(m, 3), round(c, 4)))
+    return out
+
+
+def decay_time(p: PlantParameters, dt: float = 1e-3, seconds: float = 400.0) -> float:
+    """Free decay from rest at DECAY_FROM: when the turning-point envelope reaches DECAY_TO (s).
+
+    log-amplitude interpolated between successive turning points; inf if it never does.
+    """
+    n = int(seconds / dt)
+    th, om = simulate(dataclasses.replace(p, torque_delay=0.0), DECAY_FROM, 0.0, np.zeros(n), dt)
+    turn = np.flatnonzero((om[:-1] > 0.0) != (om[1:] > 0.0)) + 1
+    times = np.concatenate(([0.0], turn * dt))
+    amps = np.concatenate(([DECAY_FROM], np.abs(th[turn])))
+    below = np.flatnonzero(amps < DECAY_TO)
+    if below.size == 0:
+        return math.inf
+    k = int(below[0])
+    la, lb = math.log(amps[k - 1]), math.log(amps[k])
+    return float(times[k - 1] + (times[k] - times[k - 1]) * (la - math.log(DECAY_TO)) / (la - lb))
+
+
+@contextlib.contextmanager
+def served(link: Path, opts: TwinOptions) -> Iterator[Path]:
+    stop, ready = threading.Event(), threading.Event()
+    thread = threading.Thread(target=serve, args=(opts,), kwargs={
+        "link": link, "stop": stop, "announce": lambda _p: ready.set()}, daemon=True)
+    thread.start()
+    try:
+        if not ready.wait(30):
+            raise RuntimeError("the served twin did not come up within 30 s")
+        yield link
+    finally:
+        stop.set()
+        thread.join(30)
+
+
+def one_run(plant: Plant, seed: int, work: Path, max_s: float) -> tuple[FitResult, Path]:
+    link = work / f"tty-{plant.name}-{seed}"
+    out = work / f"{plant.name}-{seed}"
+    out.mkdir()
+    with served(link, plant.options(seed)):
+        result = run_identify(str(link), out, IdentifyOptions(max_s=max_s), say=lambda _s: None)
+    folder, fit = run_fit([result.run_dir], out / "fit")
+    return fit, folder
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tiny", action="store_true", help="one plant, one seed (CI)")
+    ap.add_argument("--plants", type=int, default=4)
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--max-s", type=float, default=MAX_S, help="identification trial bound (s)")
+    args = ap.parse_args()
+    plants = box_plants(1 if args.tiny else args.plants)
+    seeds = range(1 if args.tiny else args.seeds)
+    worst = {"inertia": 0.0, "gravity_moment": 0.0, "decay": 0.0}
+    ok = True
+    with tempfile.TemporaryDirectory(prefix="legswing-identify-") as tmp:
+        work = Path(tmp)
+        for plant in plants:
+            true = plant.truth()
+            t_true = decay_time(true)
+            print(f"{plant.name}_truth: I {true.inertia:.5g}, G {true.gravity_moment:.5g}, "
+                  f"c {true.viscous:.4g}, decay {t_true:.3f} s")
+            for seed in seeds:
+                fit, _ = one_run(plant, seed, work, args.max_s)
+                got = fit.parameters
+                e_i = 100.0 * (got.inertia / true.inertia - 1.0)
+                e_g = 100.0 * (got.gravity_moment / true.gravity_moment - 1.0)
+                e_t = 100.0 * (decay_time(got) / t_true - 1.0)
+                tag = f"{plant.name}_s{seed}"
+                print(f"{tag}_inertia_error: {e_i:+.2f} %")
+                print(f"{tag}_gravity_moment_error: {e_g:+.2f} %")
+                print(f"{tag}_decay_time_error: {e_t:+.2f} %")
+                print(f"{tag}_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
+                worst["inertia"] = max(worst["inertia"], abs(e_i))
+                worst["gravity_moment"] = max(worst["gravity_moment"], abs(e_g))
+                worst["decay"] = max(worst["decay"], abs(e_t))
+                ok = ok and abs(e_i) <= TARGET_IG_PCT and abs(e_g) <= TARGET_IG_PCT \
+                    and abs(e_t) <= TARGET_DECAY_PCT
+        # a term switched off: no viscous friction at all
+        off = Plant("no_viscous", plants[0].added_mass, 0.0)
+        fit, _ = one_run(off, 0, work, min(args.max_s, 20.0))
+        flagged = "viscous" in fit.terms_without_effect
+        print(f"no_viscous_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
+        print(f"no_viscous_flagged: {int(flagged)}")
+    print(f"worst_inertia_error: {worst['inertia']:.2f} %")
+    print(f"worst_gravity_moment_error: {worst['gravity_moment']:.2f} %")
+    print(f"worst_decay_time_error: {worst['decay']:.2f} %")
+    print(f"targets_met: {int(ok and flagged)}")
+    return 0 if ok and flagged else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

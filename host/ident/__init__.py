@@ -1,0 +1,1 @@
+"""The guided identification trial on a device (``legswing identify``)."""
