@@ -34,7 +34,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.add_argument("--port", required=True, help="device path (any name of it) or pyserial URL")
     p.add_argument("--out", type=Path, required=True, help="folder that receives the run folder")
     p.add_argument("--torque", type=_positive, metavar="NM",
-                   help="joint torque of each pulse (N*m; default 0.7 x the device's u_max)")
+                   help="joint torque of each pulse (N*m; default: the device's ident_torque, "
+                   "1 N*m after a boot); at most the drive's limit")
     p.add_argument("--pulse-s", type=_positive, metavar="S", help="pulse length (s)")
     p.add_argument("--pulses", type=int, metavar="N", help="pulses (1 .. 32)")
     p.add_argument("--omega", type=_positive, metavar="RAD_S",

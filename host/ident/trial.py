@@ -24,7 +24,6 @@ POLL_S = 0.05  # how often the growing ticks.csv is read
 END_MARGIN_S = 10.0  # past ident_max_s the core has surely ended the trial
 TAIL_S = 0.5  # recorded after the end, so the run holds the end's frames
 READY_TIMEOUT_S = 15.0
-DEFAULT_TORQUE_SHARE = 0.7  # of u_max when no --torque is given: inside the limit, with room
 
 
 class IdentifyError(RuntimeError):
@@ -33,7 +32,7 @@ class IdentifyError(RuntimeError):
 
 @dataclass(frozen=True)
 class IdentifyOptions:
-    torque: float | None = None  # N*m; None: DEFAULT_TORQUE_SHARE of the device's u_max
+    torque: float | None = None  # N*m; None: the device's ident_torque (firmware default 1 N*m)
     pulse_s: float | None = None  # None: the device's value (firmware default 0.25 s)
     pulses: int | None = None
     omega: float | None = None
@@ -63,7 +62,7 @@ def drive_limit(device: dict[str, float], gear_ratio: float, motor_max: float) -
 def trial_params(opts: IdentifyOptions, device: dict[str, float], limit: float
                  ) -> dict[str, float | int]:
     """The parameters the trial is run with, over the device's ``device`` set."""
-    torque = opts.torque if opts.torque is not None else DEFAULT_TORQUE_SHARE * limit
+    torque = opts.torque if opts.torque is not None else device["ident_torque"]
     if not 0.0 < torque <= limit:
         raise IdentifyError(f"--torque {torque:g} N*m is beyond what the drive delivers as asked "
                             f"({limit:g} N*m: u_max and gear_ratio x motor_max); a saturated "
@@ -108,15 +107,15 @@ def _trial(port: str, run_dir: Path, opts: IdentifyOptions, logger_alive: Callab
     try:
         device = K.get_all_params(port, opts.timeout)
         config = K.get_config(port, opts.timeout)
-        wanted = trial_params(opts, device, drive_limit(device, config.gear_ratio,
-                                                        config.motor_max))
+        limit = drive_limit(device, config.gear_ratio, config.motor_max)
+        wanted = trial_params(opts, device, limit)
         K.send_params(port, wanted, opts.timeout)
         now = K.get_all_params(port, opts.timeout)
     except K.CommandError as exc:
         raise IdentifyError(str(exc)) from None
     n = int(now["ident_pulses"])
     say(f"identification: {n} pulse(s) of {now['ident_torque']:.4g} N*m for "
-        f"{now['ident_pulse_s']:g} s (drive limits {now['u_min']:g} .. {now['u_max']:g} N*m), "
+        f"{now['ident_pulse_s']:g} s (the drive delivers up to {limit:g} N*m), "
         f"aiming at {now['ident_amp']:g} rad; then a free decay to {now['ident_end_amp']:g} rad "
         f"(at most {now['ident_max_s']:g} s)")
     progress = TrialProgress(n)
