@@ -45,6 +45,8 @@ TARGET_IG_PCT = 2.0
 TARGET_DECAY_PCT = 5.0
 DECAY_FROM, DECAY_TO = 1.0, 0.4  # rad
 MAX_S = 30.0  # the identification trial's bound on the twin (s)
+TORQUE_SHARE = 0.4  # pulse torque / G: pumps to ident_amp in a few pulses, never over the top
+PULSE_S = 0.3  # s
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +59,11 @@ class Plant:
         rig = RigConfig(added_mass=self.added_mass, damping=self.damping)
         return PlantParameters(rig.inertia(), rig.gravity_moment(), rig.damping, 0.0, 0.0, 0.0,
                                rig.stiffness())
+
+    def torque(self) -> float:
+        """The pulse torque a user would pick: about TORQUE_SHARE of the leg's gravity moment
+        (its weight times the lever, known roughly), in 0.1 N*m steps."""
+        return round(TORQUE_SHARE * self.truth().gravity_moment, 1)
 
     def options(self, seed: int) -> TwinOptions:
         return TwinOptions(plant="rig", mass=self.added_mass, damping=self.damping, seed=seed)
@@ -110,7 +117,8 @@ def one_run(plant: Plant, seed: int, work: Path, max_s: float) -> tuple[FitResul
     out = work / f"{plant.name}-{seed}"
     out.mkdir()
     with served(link, plant.options(seed)):
-        result = run_identify(str(link), out, IdentifyOptions(max_s=max_s), say=lambda _s: None)
+        opts = IdentifyOptions(torque=plant.torque(), pulse_s=PULSE_S, max_s=max_s)
+        result = run_identify(str(link), out, opts, say=lambda _s: None)
     folder, fit = run_fit([result.run_dir], out / "fit")
     return fit, folder
 
