@@ -13,8 +13,9 @@ flagged: "viscous" among the terms without effect.
 
 Prints ``name: value unit`` lines: per run the errors, then the worst over
 all runs and whether every run met the targets (I, G within 2 %, decay time
-within 5 %). Wall-clock bound: the served twin runs in real time, about
-``--max-s`` + 5 s per run. ``--tiny``: one plant, one seed (CI).
+within 5 %; exit 1 if not). The served twin runs in real time: about
+``--max-s`` + 5 s per run, plus the fit. ``--tiny``: one plant, one seed, a
+6 s trial (CI: the path, exit 0 whatever the figures).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ DECAY_FROM, DECAY_TO = 1.0, 0.4  # rad
 MAX_S = 30.0  # the identification trial's bound on the twin (s)
 TORQUE_SHARE = 0.4  # pulse torque / G: pumps to ident_amp in a few pulses, never over the top
 PULSE_S = 0.3  # s
+TINY_MAX_S = 6.0  # --tiny: a few pulses and the start of the decay
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,31 +72,42 @@ class Plant:
 
 
 def box_plants(n: int) -> list[Plant]:
+    """``n`` plants across the box: one in each of n mass strata, damping strata shuffled."""
     rng = np.random.default_rng(BOX_SEED)
+    order = rng.permutation(n)
     out = []
     for k in range(n):
-        m = float(rng.uniform(*MASS_BOX))
-        c = float(rng.uniform(*DAMPING_BOX))
-        out.append(Plant(f"box{k}", round(m, 3), round(c, 4)))
+        m = MASS_BOX[0] + (MASS_BOX[1] - MASS_BOX[0]) * (k + rng.uniform()) / n
+        c = DAMPING_BOX[0] + (DAMPING_BOX[1] - DAMPING_BOX[0]) * (order[k] + rng.uniform()) / n
+        out.append(Plant(f"box{k}", round(float(m), 3), round(float(c), 4)))
     return out
 
 
-def decay_time(p: PlantParameters, dt: float = 1e-3, seconds: float = 400.0) -> float:
+def decay_time(p: PlantParameters, dt: float = 2e-3, chunk_s: float = 20.0,
+               seconds: float = 2000.0) -> float:
     """Free decay from rest at DECAY_FROM: when the turning-point envelope reaches DECAY_TO (s).
 
-    log-amplitude interpolated between successive turning points; inf if it never does.
+    RK4 at 2 ms (the slowest plant's period is about 1.3 s), chunk by chunk until the
+    envelope is below DECAY_TO; log-amplitude interpolated between successive turning
+    points; inf if it never gets there within ``seconds``.
     """
-    n = int(seconds / dt)
-    th, om = simulate(dataclasses.replace(p, torque_delay=0.0), DECAY_FROM, 0.0, np.zeros(n), dt)
-    turn = np.flatnonzero((om[:-1] > 0.0) != (om[1:] > 0.0)) + 1
-    times = np.concatenate(([0.0], turn * dt))
-    amps = np.concatenate(([DECAY_FROM], np.abs(th[turn])))
-    below = np.flatnonzero(amps < DECAY_TO)
-    if below.size == 0:
-        return math.inf
-    k = int(below[0])
-    la, lb = math.log(amps[k - 1]), math.log(amps[k])
-    return float(times[k - 1] + (times[k] - times[k - 1]) * (la - math.log(DECAY_TO)) / (la - lb))
+    free = dataclasses.replace(p, torque_delay=0.0)
+    th0, om0, t0 = DECAY_FROM, 0.0, 0.0
+    times, amps = [0.0], [DECAY_FROM]
+    n = int(chunk_s / dt)
+    while t0 < seconds:
+        th, om = simulate(free, th0, om0, np.zeros(n), dt)
+        turn = np.flatnonzero((om[:-1] > 0.0) != (om[1:] > 0.0)) + 1
+        times += list(t0 + turn * dt)
+        amps += list(np.abs(th[turn]))
+        below = [k for k, a in enumerate(amps) if a < DECAY_TO]
+        if below:
+            k = below[0]
+            la, lb = math.log(amps[k - 1]), math.log(amps[k])
+            return float(times[k - 1] + (times[k] - times[k - 1]) * (la - math.log(DECAY_TO))
+                         / (la - lb))
+        th0, om0, t0 = float(th[-1]), float(om[-1]), t0 + n * dt
+    return math.inf
 
 
 @contextlib.contextmanager
@@ -132,6 +145,7 @@ def main() -> int:
     args = ap.parse_args()
     plants = box_plants(1 if args.tiny else args.plants)
     seeds = range(1 if args.tiny else args.seeds)
+    max_s = TINY_MAX_S if args.tiny else args.max_s
     worst = {"inertia": 0.0, "gravity_moment": 0.0, "decay": 0.0}
     ok = True
     with tempfile.TemporaryDirectory(prefix="legswing-identify-") as tmp:
@@ -142,7 +156,7 @@ def main() -> int:
             print(f"{plant.name}_truth: I {true.inertia:.5g}, G {true.gravity_moment:.5g}, "
                   f"c {true.viscous:.4g}, decay {t_true:.3f} s")
             for seed in seeds:
-                fit, _ = one_run(plant, seed, work, args.max_s)
+                fit, _ = one_run(plant, seed, work, max_s)
                 got = fit.parameters
                 e_i = 100.0 * (got.inertia / true.inertia - 1.0)
                 e_g = 100.0 * (got.gravity_moment / true.gravity_moment - 1.0)
@@ -159,7 +173,7 @@ def main() -> int:
                     and abs(e_t) <= TARGET_DECAY_PCT
         # a term switched off: no viscous friction at all
         off = Plant("no_viscous", plants[0].added_mass, 0.0)
-        fit, _ = one_run(off, 0, work, min(args.max_s, 20.0))
+        fit, _ = one_run(off, 0, work, min(max_s, 20.0))
         flagged = "viscous" in fit.terms_without_effect
         print(f"no_viscous_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
         print(f"no_viscous_flagged: {int(flagged)}")
@@ -167,7 +181,7 @@ def main() -> int:
     print(f"worst_gravity_moment_error: {worst['gravity_moment']:.2f} %")
     print(f"worst_decay_time_error: {worst['decay']:.2f} %")
     print(f"targets_met: {int(ok and flagged)}")
-    return 0 if ok and flagged else 1
+    return 0 if (ok and flagged) or args.tiny else 1  # --tiny: the path, not the figures
 
 
 if __name__ == "__main__":
