@@ -42,6 +42,7 @@ _COMMANDS: tuple[str, ...] = (
     "legswing.host.cli.analysis",
     "legswing.host.cli.check",
     "legswing.host.cli.fit",
+    "legswing.host.cli.identify",
     "legswing.host.cli.compare",
     "legswing.host.cli.tune",
 )
@@ -65,6 +66,7 @@ _OWNERS: dict[str, str] = {
     "verify": "legswing.host.cli.analysis",
     "check": "legswing.host.cli.check",
     "fit": "legswing.host.cli.fit",
+    "identify": "legswing.host.cli.identify",
     "compare": "legswing.host.cli.compare",
     "tune": "legswing.host.cli.tune",
 }
