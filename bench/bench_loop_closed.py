@@ -2,9 +2,10 @@
 
 A twin with a plant the tools are not told (HIDDEN: another bar and mass
 than the rig's, Coulomb friction, an offset and a delay; ``twin --plant
-hidden_plant.json``) records an identification trial (the
-rig's default controller from rest: pulses of varying height, then the
-swing; until `legswing identify` lands this is the identification run);
+hidden_plant.json``) is identified: `legswing identify` against ``twin
+--serve --plant`` (real time, up to 30 s), or with ``--tiny`` (and
+``--trial-identification``) a twin trial of the rig's default controller
+from rest (pulses of varying height, then the swing) in simulated time;
 `legswing fit` fits it; `legswing tune` tunes the controller to the fit
 (checked on the fitted plant's twin); the twin of the hidden plant runs a
 trial with the tuned set; `legswing compare` predicts that trial per swing
@@ -29,6 +30,7 @@ import argparse
 import json
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -54,6 +56,7 @@ HIDDEN = PlantParameters(inertia=HIDDEN_RIG.inertia(), gravity_moment=HIDDEN_RIG
                          viscous=0.03, coulomb=0.02, angle_offset=0.0175, torque_delay=0.004,
                          stiffness=0.0)
 ASSUMED = RigConfig().pendulum()  # what sim/plant.py states for the bench
+IDENTIFY_S = 30.0  # the identification trial's bound (s, real time on the served twin)
 
 
 def write_hidden(path: Path) -> Path:
@@ -61,6 +64,29 @@ def write_hidden(path: Path) -> Path:
     values = {n: getattr(HIDDEN, n) for n in PARAMETER_NAMES}
     write_plant_json(path, plant_document(values, {}, DEFAULT_COULOMB_SMOOTHING))
     return path
+
+
+def identify_on_served_twin(hidden: str, work: Path) -> Path:
+    """`legswing identify` against `twin --serve --plant hidden` (real time, IDENTIFY_S at most):
+    its run folder. The pulse torque is what a user would pick, 0.4 of the leg's gravity
+    moment roughly known (bench_identify_twin.py's rule)."""
+    from legswing.host.ident.trial import IdentifyOptions, run_identify
+    from legswing.host.twin.serve import serve
+
+    link = work / "ttyTWIN"
+    stop, ready = threading.Event(), threading.Event()
+    thread = threading.Thread(target=serve, args=(TwinOptions(plant=hidden, seed=1),), kwargs={
+        "link": link, "stop": stop, "announce": lambda _p: ready.set()}, daemon=True)
+    thread.start()
+    try:
+        if not ready.wait(30):
+            raise RuntimeError("the served twin did not come up within 30 s")
+        opts = IdentifyOptions(torque=round(0.4 * HIDDEN.gravity_moment, 1), pulse_s=0.3,
+                               max_s=IDENTIFY_S)
+        return run_identify(str(link), work / "identify", opts, say=lambda _s: None).run_dir
+    finally:
+        stop.set()
+        thread.join(30)
 
 
 def report(prefix: str, cmp: Comparison) -> bool:
@@ -83,6 +109,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tiny", action="store_true", help="short trials, few draws (CI)")
     ap.add_argument("--keep", type=Path, help="keep the runs and results in this folder")
+    ap.add_argument("--trial-identification", action="store_true",
+                    help="identify from a controller trial instead of `legswing identify`")
     args = ap.parse_args()
     id_swings, trial_swings, draws = (10, 10, 16) if args.tiny else (20, 25, 32)
     work = args.keep or Path(tempfile.mkdtemp(prefix="loop-closed-"))
@@ -90,8 +118,13 @@ def main() -> int:
     t0 = time.perf_counter()
 
     hidden = str(write_hidden(work / "hidden_plant.json"))
-    ident = run_twin(TwinOptions(plant=hidden, swings=id_swings, seed=1), work / "identify")
-    folder, fit = run_fit([ident.run], work / "fit")
+    if args.tiny or args.trial_identification:
+        ident_run = run_twin(TwinOptions(plant=hidden, swings=id_swings, seed=1),
+                             work / "identify").run
+    else:
+        ident_run = identify_on_served_twin(hidden, work)
+    print(f"identification_by_identify: {int(not (args.tiny or args.trial_identification))} -")
+    folder, fit = run_fit([ident_run], work / "fit")
     plant_json = folder / "plant.json"
     for name in PARAMETER_NAMES:
         true, got = getattr(HIDDEN, name), getattr(fit.parameters, name)
