@@ -3,6 +3,7 @@ at its tiny size: a hidden plant identified, fitted, tuned, run and compared).""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import subprocess
@@ -68,3 +69,25 @@ def test_the_loop_closes_on_the_twin(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stdout + done.stderr
     assert "loop_closed: 1 pass" in done.stdout
     assert list(tmp_path.glob("compare-*/compare.csv")) and list(tmp_path.glob("fit/fit-*/plant.json"))
+
+
+def test_compare_cli_on_a_twin_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from legswing.host.twin.twin import TwinOptions, run_twin
+    from legswing.sim.plant import RigConfig
+
+    run = run_twin(TwinOptions(plant="rig", swings=6, seed=4), tmp_path).run
+    rig = RigConfig().pendulum()  # the twin's own plant: the prediction must hold
+    values = {n: 0.0 for n in PARAMETER_NAMES} | {"inertia": rig.inertia,
+                                                  "gravity_moment": rig.gravity_moment,
+                                                  "viscous": rig.damping}
+    plant = tmp_path / "rig_plant.json"
+    write_plant_json(plant, plant_document(values, {}, 0.05))
+    capsys.readouterr()
+    assert main(["compare", str(run), "--plant", str(plant), "--draws", "4",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "swing" in out.splitlines()[0] and "b1 meas" in out.splitlines()[0]
+    assert "open loop prediction error" in out and "closed loop prediction error" in out
+    rows = list(csv.DictReader((next(tmp_path.glob("compare-*")) / "compare.csv").open()))
+    assert {r["swing"] for r in rows} >= {"0.0", "1.0", "5.5", "6.0"}
+    assert (next(tmp_path.glob("compare-*")) / "compare.png").stat().st_size > 10_000

@@ -78,7 +78,7 @@ CSV_NAME = "compare.csv"
 FIGURE_NAME = "compare.png"
 COLUMNS = ("swing", "event", "t_s", "z_meas", "z_open", "err_open", "sd_open", "within_open",
            "z_closed", "err_closed", "sd_closed", "within_closed", "u_meas", "u_closed",
-           "est_meas", "est_closed")
+           "a_meas", "a_closed", "b_meas", "b_closed", "c_meas", "c_closed")
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ class Comparison:
     run: Path
     trial: int
     noise: SensorNoise
-    estimate: str  # the estimate shown per swing (b1 or b2)
+    model: int  # the first model the variant adapts (1 or 2): its a, b, c per swing
     rows: list[dict[str, Any]] = field(default_factory=list)
     closed_faulted: bool = False
     band: dict[str, float] = field(default_factory=dict)  # k per kind (open, closed)
@@ -368,8 +368,8 @@ def compare_run(run_path: Path, plant_path: Path, trial: int | None = None, draw
                                                     omega_noise_sd=noise.omega_sd,
                                                     seed=seed + 1 + k), rising, initial)[0]
         for k in range(draws)]
-    estimate = f"b{models_of(tr.params.variant)[0]}"
-    cmp = Comparison(run_path, int(tr.swings[0]["trial"]), noise, estimate,
+    model = models_of(tr.params.variant)[0]
+    cmp = Comparison(run_path, int(tr.swings[0]["trial"]), noise, model,
                      closed_faulted=result.faulted)
     for j, sw in enumerate(tr.swings):
         swing = float(sw["swing"])
@@ -389,7 +389,8 @@ def compare_run(run_path: Path, plant_path: Path, trial: int | None = None, draw
             "within_closed": None,
             "u_meas": _f(sw["u_applied"]) if int(sw["acted"] or 0) else None,
             "u_closed": (_f(c["u_applied"]) if c and int(c["acted"] or 0) else None),
-            "est_meas": _f(sw[estimate]), "est_closed": _f(c[estimate]) if c else None,
+            **{f"{k}_meas": _f(sw[f"{k}{model}"]) for k in "abc"},
+            **{f"{k}_closed": (_f(c[f"{k}{model}"]) if c else None) for k in "abc"},
         })
     for kind in ("open", "closed"):
         k = cmp.band[kind] = band_factor(len(cmp.judged(kind)), draws)
@@ -444,9 +445,9 @@ def plot_comparison(cmp: Comparison, path: Path) -> None:
     axes[1].plot(sw - 0.05, col("u_closed"), "^", color="C0", ms=3, label="closed loop")
     axes[1].set_ylabel("pulse torque (N*m)")
     axes[1].legend(fontsize=8)
-    axes[2].plot(sw, col("est_meas"), "o-", color="0.3", ms=3, label="measured")
-    axes[2].plot(sw, col("est_closed"), "^-", color="C0", ms=3, label="closed loop")
-    axes[2].set_ylabel(f"{cmp.estimate} estimate")
+    axes[2].plot(sw, col("b_meas"), "o-", color="0.3", ms=3, label="measured")
+    axes[2].plot(sw, col("b_closed"), "^-", color="C0", ms=3, label="closed loop")
+    axes[2].set_ylabel(f"b{cmp.model} estimate")
     axes[2].set_xlabel("swing")
     axes[2].legend(fontsize=8)
     for a in axes:
@@ -464,7 +465,9 @@ def summary(cmp: Comparison) -> list[str]:
 
     ko, kc = cmp.band.get("open", 3.0), cmp.band.get("closed", 3.0)
     lines = [f"{'swing':>6} {'z meas':>9} {'z open':>9} {'err':>9} {'band':>8} {'ok':>3} "
-             f"{'z closed':>9} {'err':>9} {'band':>8} {'ok':>3} {'u meas':>7} {'u closed':>8}"]
+             f"{'z closed':>9} {'err':>9} {'band':>8} {'ok':>3} {'u meas':>7} {'u closed':>8} "
+             f"{'a' + str(cmp.model) + ' meas':>8} {'closed':>7} {'b' + str(cmp.model) + ' meas':>8} "
+             f"{'closed':>7}"]
     for r in cmp.rows:
         if r["event"] == 0 and r["swing"] != 0:
             continue
@@ -475,7 +478,9 @@ def summary(cmp: Comparison) -> list[str]:
                      f"{fmt(r['within_open']):>3} {fmt(r['z_closed']):>9} "
                      f"{fmt(r['err_closed'], '+.3g'):>9} {fmt(three_c, '.2g'):>8} "
                      f"{fmt(r['within_closed']):>3} {fmt(r['u_meas'], '.3g'):>7} "
-                     f"{fmt(r['u_closed'], '.3g'):>8}")
+                     f"{fmt(r['u_closed'], '.3g'):>8} {fmt(r['a_meas'], '.4f'):>8} "
+                     f"{fmt(r['a_closed'], '.4f'):>7} {fmt(r['b_meas'], '.4f'):>8} "
+                     f"{fmt(r['b_closed'], '.4f'):>7}")
     n = cmp.noise
     lines.append(f"sensor noise (from the run): theta {n.theta_sd:.3g} rad, omega {n.omega_sd:.3g} "
                  f"rad/s per sample at {n.rate_hz:.0f} Hz")
