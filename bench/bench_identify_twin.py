@@ -1,0 +1,188 @@
+"""`twin --serve` + `identify` + `fit` on plants nobody tuned to (issue 21, Must show).
+
+For each plant drawn from a box (added mass and viscous friction of the
+rig today; inertia, Coulomb friction and offset once the twin takes
+``--plant P.json``), and each IMU seed: the served twin of that plant on a
+pty, ``legswing identify`` against it (its run folder), ``legswing fit`` of
+that run alone; then the fitted I and G against the truth, and the time the
+fitted plant's free decay takes from 1 rad to 0.4 rad against the true
+plant's. A plant with its viscous term switched off (c = 0) must come back
+flagged: "viscous" among the terms without effect.
+
+    python bench/bench_identify_twin.py [--tiny] [--plants N] [--seeds S]
+
+Prints ``name: value unit`` lines: per run the errors, then the worst over
+all runs and whether every run met the targets (I, G within 2 %, decay time
+within 5 %; exit 1 if not). The served twin runs in real time: about
+``--max-s`` + 5 s per run, plus the fit. ``--tiny``: one plant, one seed, a
+6 s trial (CI: the path, exit 0 whatever the figures).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import math
+import tempfile
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from legswing.host.analysis.fit import run_fit
+from legswing.host.ident.trial import IdentifyOptions, run_identify
+from legswing.host.twin.serve import serve
+from legswing.host.twin.twin import TwinOptions
+from legswing.sim.plant import RigConfig
+from legswing.sim.plant_fit import FitResult
+from legswing.sim.plant_model import PlantParameters, simulate
+
+BOX_SEED = 2112  # the plants' draw: not a plant anything was tuned on
+MASS_BOX = (0.2, 0.8)  # kg added to the rig's bar
+DAMPING_BOX = (0.03, 0.09)  # N*m*s/rad
+TARGET_IG_PCT = 2.0
+TARGET_DECAY_PCT = 5.0
+DECAY_FROM, DECAY_TO = 1.0, 0.4  # rad
+MAX_S = 30.0  # the identification trial's bound on the twin (s)
+TORQUE_SHARE = 0.4  # pulse torque / G: pumps to ident_amp in a few pulses, never over the top
+PULSE_S = 0.3  # s
+TINY_MAX_S = 6.0  # --tiny: a few pulses and the start of the decay
+
+
+@dataclasses.dataclass(frozen=True)
+class Plant:
+    name: str
+    added_mass: float
+    damping: float
+
+    def truth(self) -> PlantParameters:
+        rig = RigConfig(added_mass=self.added_mass, damping=self.damping)
+        return PlantParameters(rig.inertia(), rig.gravity_moment(), rig.damping, 0.0, 0.0, 0.0,
+                               rig.stiffness())
+
+    def torque(self) -> float:
+        """The pulse torque a user would pick: about TORQUE_SHARE of the leg's gravity moment
+        (its weight times the lever, known roughly), in 0.1 N*m steps."""
+        return round(TORQUE_SHARE * self.truth().gravity_moment, 1)
+
+    def options(self, seed: int) -> TwinOptions:
+        return TwinOptions(plant="rig", mass=self.added_mass, damping=self.damping, seed=seed)
+
+
+def box_plants(n: int) -> list[Plant]:
+    """``n`` plants across the box: one in each of n mass strata, damping strata shuffled."""
+    rng = np.random.default_rng(BOX_SEED)
+    order = rng.permutation(n)
+    out = []
+    for k in range(n):
+        m = MASS_BOX[0] + (MASS_BOX[1] - MASS_BOX[0]) * (k + rng.uniform()) / n
+        c = DAMPING_BOX[0] + (DAMPING_BOX[1] - DAMPING_BOX[0]) * (order[k] + rng.uniform()) / n
+        out.append(Plant(f"box{k}", round(float(m), 3), round(float(c), 4)))
+    return out
+
+
+def decay_time(p: PlantParameters, dt: float = 2e-3, chunk_s: float = 20.0,
+               seconds: float = 2000.0) -> float:
+    """Free decay from rest at DECAY_FROM: when the turning-point envelope reaches DECAY_TO (s).
+
+    RK4 at 2 ms (the slowest plant's period is about 1.3 s), chunk by chunk until the
+    envelope is below DECAY_TO; log-amplitude interpolated between successive turning
+    points; inf if it never gets there within ``seconds``.
+    """
+    free = dataclasses.replace(p, torque_delay=0.0)
+    th0, om0, t0 = DECAY_FROM, 0.0, 0.0
+    times, amps = [0.0], [DECAY_FROM]
+    n = int(chunk_s / dt)
+    while t0 < seconds:
+        th, om = simulate(free, th0, om0, np.zeros(n), dt)
+        turn = np.flatnonzero((om[:-1] > 0.0) != (om[1:] > 0.0)) + 1
+        times += list(t0 + turn * dt)
+        amps += list(np.abs(th[turn]))
+        below = [k for k, a in enumerate(amps) if a < DECAY_TO]
+        if below:
+            k = below[0]
+            la, lb = math.log(amps[k - 1]), math.log(amps[k])
+            return float(times[k - 1] + (times[k] - times[k - 1]) * (la - math.log(DECAY_TO))
+                         / (la - lb))
+        th0, om0, t0 = float(th[-1]), float(om[-1]), t0 + n * dt
+    return math.inf
+
+
+@contextlib.contextmanager
+def served(link: Path, opts: TwinOptions) -> Iterator[Path]:
+    stop, ready = threading.Event(), threading.Event()
+    thread = threading.Thread(target=serve, args=(opts,), kwargs={
+        "link": link, "stop": stop, "announce": lambda _p: ready.set()}, daemon=True)
+    thread.start()
+    try:
+        if not ready.wait(30):
+            raise RuntimeError("the served twin did not come up within 30 s")
+        yield link
+    finally:
+        stop.set()
+        thread.join(30)
+
+
+def one_run(plant: Plant, seed: int, work: Path, max_s: float) -> tuple[FitResult, Path]:
+    link = work / f"tty-{plant.name}-{seed}"
+    out = work / f"{plant.name}-{seed}"
+    out.mkdir()
+    with served(link, plant.options(seed)):
+        opts = IdentifyOptions(torque=plant.torque(), pulse_s=PULSE_S, max_s=max_s)
+        result = run_identify(str(link), out, opts, say=lambda _s: None)
+    folder, fit = run_fit([result.run_dir], out / "fit")
+    return fit, folder
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tiny", action="store_true", help="one plant, one seed (CI)")
+    ap.add_argument("--plants", type=int, default=4)
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--max-s", type=float, default=MAX_S, help="identification trial bound (s)")
+    args = ap.parse_args()
+    plants = box_plants(1 if args.tiny else args.plants)
+    seeds = range(1 if args.tiny else args.seeds)
+    max_s = TINY_MAX_S if args.tiny else args.max_s
+    worst = {"inertia": 0.0, "gravity_moment": 0.0, "decay": 0.0}
+    ok = True
+    with tempfile.TemporaryDirectory(prefix="legswing-identify-") as tmp:
+        work = Path(tmp)
+        for plant in plants:
+            true = plant.truth()
+            t_true = decay_time(true)
+            print(f"{plant.name}_truth: I {true.inertia:.5g}, G {true.gravity_moment:.5g}, "
+                  f"c {true.viscous:.4g}, decay {t_true:.3f} s")
+            for seed in seeds:
+                fit, _ = one_run(plant, seed, work, max_s)
+                got = fit.parameters
+                e_i = 100.0 * (got.inertia / true.inertia - 1.0)
+                e_g = 100.0 * (got.gravity_moment / true.gravity_moment - 1.0)
+                e_t = 100.0 * (decay_time(got) / t_true - 1.0)
+                tag = f"{plant.name}_s{seed}"
+                print(f"{tag}_inertia_error: {e_i:+.2f} %")
+                print(f"{tag}_gravity_moment_error: {e_g:+.2f} %")
+                print(f"{tag}_decay_time_error: {e_t:+.2f} %")
+                print(f"{tag}_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
+                worst["inertia"] = max(worst["inertia"], abs(e_i))
+                worst["gravity_moment"] = max(worst["gravity_moment"], abs(e_g))
+                worst["decay"] = max(worst["decay"], abs(e_t))
+                ok = ok and abs(e_i) <= TARGET_IG_PCT and abs(e_g) <= TARGET_IG_PCT \
+                    and abs(e_t) <= TARGET_DECAY_PCT
+        # a term switched off: no viscous friction at all
+        off = Plant("no_viscous", plants[0].added_mass, 0.0)
+        fit, _ = one_run(off, 0, work, min(max_s, 20.0))
+        flagged = "viscous" in fit.terms_without_effect
+        print(f"no_viscous_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
+        print(f"no_viscous_flagged: {int(flagged)}")
+    print(f"worst_inertia_error: {worst['inertia']:.2f} %")
+    print(f"worst_gravity_moment_error: {worst['gravity_moment']:.2f} %")
+    print(f"worst_decay_time_error: {worst['decay']:.2f} %")
+    print(f"targets_met: {int(ok and flagged)}")
+    return 0 if (ok and flagged) or args.tiny else 1  # --tiny: the path, not the figures
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
