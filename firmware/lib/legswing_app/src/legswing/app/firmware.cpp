@@ -3,7 +3,6 @@
 #include <type_traits>
 
 #include "legswing/app/imu_map.hpp"
-#include "legswing/app/odrive_ascii.hpp"
 
 namespace legswing {
 

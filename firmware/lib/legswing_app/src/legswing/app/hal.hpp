@@ -58,6 +58,24 @@ class Link {
   ~Link() = default;
 };
 
+// Why a motor driver cannot arm, or faulted: proto::OdriveReason codes
+// (Motor::reason(); the app does not include the protocol; firmware.cpp
+// checks them against the schema).
+constexpr uint8_t kReasonOk = 0;
+constexpr uint8_t kReasonReading = 1;
+constexpr uint8_t kReasonSilent = 2;
+constexpr uint8_t kReasonFirmwareVersion = 3;
+constexpr uint8_t kReasonControlMode = 4;
+constexpr uint8_t kReasonInputMode = 5;
+constexpr uint8_t kReasonWatchdogOff = 6;
+constexpr uint8_t kReasonWatchdogTimeout = 7;
+constexpr uint8_t kReasonTorqueConstant = 8;
+constexpr uint8_t kReasonCurrentLim = 9;
+constexpr uint8_t kReasonVelLimit = 10;
+constexpr uint8_t kReasonAxisError = 11;
+constexpr uint8_t kReasonNotClosedLoop = 12;
+constexpr uint8_t kReasonSimulated = 13;
+
 // The drive's settings a driver read at connect (the OdriveInfo reply), and
 // its verdict (a proto::OdriveReason code: 0 = it can arm).
 struct DriveSettings {
@@ -99,7 +117,7 @@ class Motor {
   virtual bool can_arm() const { return ready(); }
   virtual void clear_faults() {}
   virtual double cap_nm() const { return 1e9; }
-  virtual uint8_t reason() const { return 13; }  // proto::kOdriveReasonSimulated
+  virtual uint8_t reason() const { return kReasonSimulated; }
   virtual uint32_t settings(DriveSettings*) const { return 0; }
   virtual bool update(uint32_t now_us, double motor_nm) = 0;
   virtual bool faulted() const = 0;

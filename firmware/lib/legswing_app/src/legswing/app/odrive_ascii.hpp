@@ -54,23 +54,6 @@
 namespace legswing {
 namespace app {
 
-// proto::OdriveReason codes (the app does not include the protocol;
-// firmware.cpp checks them against the schema).
-constexpr uint8_t kReasonOk = 0;
-constexpr uint8_t kReasonReading = 1;
-constexpr uint8_t kReasonSilent = 2;
-constexpr uint8_t kReasonFirmwareVersion = 3;
-constexpr uint8_t kReasonControlMode = 4;
-constexpr uint8_t kReasonInputMode = 5;
-constexpr uint8_t kReasonWatchdogOff = 6;
-constexpr uint8_t kReasonWatchdogTimeout = 7;
-constexpr uint8_t kReasonTorqueConstant = 8;
-constexpr uint8_t kReasonCurrentLim = 9;
-constexpr uint8_t kReasonVelLimit = 10;
-constexpr uint8_t kReasonAxisError = 11;
-constexpr uint8_t kReasonNotClosedLoop = 12;
-constexpr uint8_t kReasonSimulated = 13;
-
 struct OdriveConfig {
   uint8_t axis;               ///< ODrive axis 0 or 1
   uint32_t refresh_us;        ///< re-send the torque at least this often (watchdog feed)
