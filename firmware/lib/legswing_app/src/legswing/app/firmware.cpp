@@ -26,7 +26,7 @@ static_assert(proto::kOdriveReasonOk == kReasonOk && proto::kOdriveReasonReading
                   proto::kOdriveReasonAxisError == kReasonAxisError &&
                   proto::kOdriveReasonNotClosedLoop == kReasonNotClosedLoop &&
                   proto::kOdriveReasonSimulated == kReasonSimulated,
-              "odrive_ascii.hpp OdriveReasonCode != schema OdriveReason");
+              "hal.hpp kReason* != schema OdriveReason");
 
 namespace {
 
@@ -191,7 +191,8 @@ void App::wait_for_arming(uint32_t now_us) {
     return;  // still arming
   }
   start_pending_ = false;
-  log_command(proto::kOpStart, 0, 0.0, status);
+  // A refused one never ran, and may share its tick with an e-stop's log entry.
+  if (status == kCmdOk) log_command(proto::kOpStart, 0, 0.0, status);
   send(proto::Ack{start_seq_, proto::kMsgStart, status}, now_us);
 }
 

@@ -24,7 +24,8 @@
 // stay. docs/rig.md and docs/host.md say why.
 // A Start waits for the motor driver to arm (the ODrive's closed loop, at
 // most kArmTimeoutUs): its Ack, and the start op in the telemetry, come in
-// the tick the trial starts (or is refused: faulted).
+// the tick the trial starts; one refused meanwhile (an error, a Stop, the
+// timeout) is answered faulted and not logged: it never ran.
 // Memory is static: every buffer is a fixed-size member of the App object.
 #pragma once
 
