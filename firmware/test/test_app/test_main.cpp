@@ -288,6 +288,9 @@ void test_odrive_power_up_latch_and_faults() {
   od.set_closed_loop(true);
   run(od, u, f, &t, 100, 0.2);
   CHECK(od.ready());
+  od.clear_faults();  // nothing to clear: no `sc`, still armed
+  run(od, u, f, &t, 30, 0.2);
+  CHECK(od.ready() && f.clears == 1);
   // armed: a motor failure is a fault, at the next error poll
   f.error = 0x40;
   f.state = 1;

@@ -295,6 +295,8 @@ void OdriveAscii::set_closed_loop(bool on) {
 }
 
 void OdriveAscii::clear_faults() {
+  // A drive that answers with no error has nothing to clear (an e-stop is the core's).
+  if (missed_ < cfg_.max_missed && have_error_ && axis_error_ == 0) return;
   clear_asked_ = true;
   missed_ = 0;
   clears_ = 0;
