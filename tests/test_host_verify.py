@@ -90,11 +90,18 @@ def test_lost_frames_skip_to_the_next_start(tmp_path: Path) -> None:
     _, frames = capture(FRAMES, commands=SESSION)
     # frames 100..102 never arrive: the state after them is unknown
     stream = b"".join(frames[:100] + frames[103:])
-    res = verify_run(record(stream, tmp_path))
+    run = record(stream, tmp_path)
+    res = verify_run(run)
     assert res.mismatch is None
     assert any("gap after seq 99" in n for n in res.notes)
-    # from frame 103 to the accepted start at frame RESTART (tick 1: after clear)
-    assert res.skipped_ticks == 5 * (RESTART - 103) + 1
+    # from frame 103 to the accepted start after the clear at frame RESTART (a
+    # Start is applied once the ODrive confirms closed loop: a few ticks on)
+    cols = read_run(run).columns
+    starts = [i for i, (op, status) in enumerate(zip(cols["op"], cols["op_status"], strict=True))
+              if op == P.Op.START and status == 0]
+    restart_row = next(i for i in starts if i >= 5 * (RESTART - 3))
+    assert 5 * (RESTART - 3) < restart_row < 5 * (RESTART - 3) + 20
+    assert res.skipped_ticks == restart_row - 5 * (103 - 3)
     assert res.verified_ticks == 5 * (len(frames) - 3) - res.skipped_ticks
 
 
