@@ -22,14 +22,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         description="With the motor disarmed (ODrive idle, cable unhooked), swing the pendulum "
         "by hand about 30 degrees and let it swing freely while the check records. From the "
         "telemetry it checks the IMU rate, the loop timing, the sign of θ̇ against dθ/dt, that "
-        "θ = 0 is the bottom, and the ODrive's state; each failure comes with its fix. While a "
+        "θ = 0 is the bottom, the ODrive's state, and each ODrive setting the firmware read at "
+        "connect (version, torque_constant, current_lim and the torque cap, modes, watchdog, "
+        "velocity limit); each failure comes with its fix. While a "
         "trial runs it judges no mounting (stop the trial first); on the SIH image it skips the "
         "mounting checks. Exit 0 on pass, 1 on fail.")
     p.add_argument("--port", required=True, help="device path or pyserial URL")
     p.add_argument("--duration", type=float, default=DEFAULT_SECONDS,
                    help=f"seconds to record (default {DEFAULT_SECONDS:g})")
     p.add_argument("--armed", action="store_true",
-                   help="the ODrive is in closed loop: a motor fault fails the check")
+                   help="expect the ODrive in closed loop (the firmware arms it only while a "
+                   "trial runs): a motor fault fails the check")
     p.add_argument("--out", type=Path,
                    help="keep the recording: a new run folder is created under this folder")
     p.add_argument("--yes", action="store_true", help="do not wait for Enter before recording")
