@@ -48,7 +48,8 @@ teensy::StreamLink odrive_uart(Serial1);
 const AppConfig kConfig = rig_config();  // axes, signs, 7:1 gearing, one-way cable
 OdriveAscii odrive(odrive_uart,                                         // UART to the ODrive
                    odrive_default_config(kConfig.motor_refresh_us,  // axis 0, checksums
-                                         kConfig.motor_max));
+                                         kConfig.motor_max,
+                                         kOdriveBaud));  // paces its lines on the wire
 App app(bno055,    // Imu
         odrive,    // Motor
         host,      // Link to the host

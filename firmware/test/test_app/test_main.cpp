@@ -263,11 +263,12 @@ void test_odrive_bad_checksum_reply_is_not_taken() {
   OdriveAscii od(u, odrive_default_config(20000, 1.0));
   od.update(0, 0.0);  // first call sends the torque
   u.tx_len = 0;
-  od.update(1000, 0.0);  // then the first setting query
+  od.update(1000, 0.0);  // its 16 bytes still on the wire (1.43 ms): nothing
+  od.update(2000, 0.0);  // then the first setting query
   CHECK(count_lines(u, "r fw_version_major") == 1);
   const char reply[] = "0*99\r\n";  // wrong checksum for "0"
   u.give(reinterpret_cast<const uint8_t*>(reply), sizeof reply - 1);
-  od.update(2000, 0.0);
+  od.update(3000, 0.0);
   DriveSettings d = {};
   od.settings(&d);
   CHECK(!d.complete && od.reason() == kReasonReading && !od.faulted());
@@ -329,9 +330,132 @@ void test_odrive_polls_are_not_starved_by_a_torque_changing_every_tick() {
     polls += count_lines(u, "r axis0.");
     f.answer(u);
   }
-  // a query at least every 2 x 25 ms: 40 in 2 s; every other tick a torque line
+  // a query at least every 2 x 25 ms: 40 in 2 s; one line in flight: a
+  // torque line (16 bytes, 1.43 ms) every other tick, less the polls'
   CHECK(polls >= 39);
-  CHECK(torque_lines >= 1900);
+  CHECK(torque_lines >= 900);
+}
+
+bool arrived(const Uart& u, const char* line) {
+  const size_t n = strlen(line);
+  for (size_t i = 0; i + n <= u.tx_len; ++i) {
+    if (memcmp(u.tx + i, line, n) == 0) return true;
+  }
+  return false;
+}
+
+// The rig's Serial1 to the ODrive: the driver's lines wait in a 191-byte
+// transmit buffer (Serial1's 64 + the 128 of addMemoryForWrite, a ring of
+// 192) that drains at 115200 baud, 10 bits a byte, into `far`, which the
+// FakeOdrive answers once a whole line has arrived.
+struct WireUart : public legswing::app::Link {
+  static constexpr size_t kCap = 191;
+  Uart far;
+  uint8_t q[kCap];
+  size_t len = 0;
+  uint64_t wire = 0;     // the wire's clock, in byte times since t = 0
+  uint64_t written = 0;
+  const char* watch = nullptr;  // set `seen` once this whole line has arrived
+  bool seen = false;
+  int read() override { return far.read(); }
+  bool write(const uint8_t* d, size_t n) override {
+    if (len + n > kCap) return false;
+    memcpy(q + len, d, n);
+    len += n;
+    written += n;
+    return true;
+  }
+  // The wire up to t_us (the transmitter never idles while bytes wait);
+  // then the ODrive answers the lines that arrived.
+  void advance(uint32_t t_us, FakeOdrive& f) {
+    const uint64_t may = static_cast<uint64_t>(t_us) * 115200 / 10 / 1000000;
+    while (len > 0 && wire < may) {
+      far.tx[far.tx_len++] = q[0];
+      memmove(q, q + 1, --len);
+      ++wire;
+    }
+    if (len == 0 && wire < may) wire = may;  // idle: the next line starts when written
+    size_t last = far.tx_len;
+    while (last > 0 && far.tx[last - 1] != '\n') --last;
+    const size_t rest = far.tx_len - last;
+    uint8_t tail[64];
+    memcpy(tail, far.tx + last, rest);
+    far.tx_len = last;
+    if (watch != nullptr && arrived(far, watch)) seen = true;
+    f.answer(far);
+    memcpy(far.tx, tail, rest);
+    far.tx_len = rest;
+  }
+};
+
+// The longest line the driver sends armed: "w axis0.requested_state 8*NN\n".
+constexpr size_t kLongestLine = 30;
+
+void test_odrive_keeps_one_line_in_flight_with_a_torque_changing_every_tick() {
+  WireUart w;
+  FakeOdrive f;
+  OdriveAscii od(w, odrive_default_config(20000, 1.0));
+  uint32_t t = 0;
+  od.set_closed_loop(true);
+  for (int i = 0; i < 300; ++i, t += 1000) {
+    w.advance(t, f);
+    od.update(t, 0.0);
+  }
+  CHECK(od.ready());
+  size_t most_queued = 0;
+  int polls = 0;
+  int torque_lines = 0;
+  uint32_t last_poll = t;
+  uint32_t widest_gap = 0;
+  for (int i = 0; i < 2000; ++i, t += 1000) {
+    w.advance(t, f);
+    const size_t before = w.written;
+    if (od.update(t, 0.1 + 1e-4 * (i % 100))) ++torque_lines;
+    if (w.len > most_queued) most_queued = w.len;
+    if (w.written != before && memcmp(w.q + w.len - (w.written - before), "r axis0.", 8) == 0) {
+      ++polls;
+      if (t - last_poll > widest_gap) widest_gap = t - last_poll;
+      last_poll = t;
+    }
+  }
+  // One line in flight, never a queue of stale torques behind it (before:
+  // the 191 bytes full, each torque 17 ms late).
+  CHECK(most_queued <= kLongestLine);
+  CHECK(!od.faulted() && od.missed_replies() == 0);
+  // Polls at their fixed minimum rate: one at least every 2 x 25 ms plus the
+  // line ahead of it; the rest of the wire is the torque's (16 bytes, 1.43 ms:
+  // a line every other tick).
+  CHECK(polls >= 39 && widest_gap <= 53000);
+  CHECK(torque_lines >= 900);
+}
+
+void test_odrive_estop_zero_goes_behind_at_most_the_line_on_the_wire() {
+  // The e-stop at each phase of the line pattern: torque lines and polls.
+  for (int phase = 0; phase < 60; ++phase) {
+    WireUart w;
+    FakeOdrive f;
+    OdriveAscii od(w, odrive_default_config(20000, 1.0));
+    uint32_t t = 0;
+    od.set_closed_loop(true);
+    for (int i = 0; i < 305 + phase; ++i, t += 1000) {
+      w.advance(t, f);
+      od.update(t, i < 300 ? 0.0 : 0.1 + 1e-4 * i);
+    }
+    CHECK(od.ready() && od.last_sent_nm() > 0.0);
+    const uint32_t stop = t;
+    w.watch = "c 0 0.0000 *109\n";
+    uint32_t zero_at = 0;
+    for (int i = 0; i < 40 && zero_at == 0; ++i, t += 1000) {
+      w.advance(t, f);
+      if (w.seen) zero_at = t;
+      od.set_closed_loop(false);  // Stop, e-stop, fault: App::tick's zero and disarm
+      od.update(t, 0.0);
+    }
+    // Bound: the longest line on the wire (30 bytes, 2.69 ms: the zero is
+    // written at the 3 ms tick) and the zero's own 16 bytes (1.43 ms), seen
+    // at the next tick: 5 ms (before: ~20 ms behind the queued torques).
+    CHECK(zero_at != 0 && zero_at - stop <= 5000);
+  }
 }
 
 struct Bench {
@@ -435,6 +559,8 @@ RUN(test_odrive_reads_older_replies_to_refuse_them_by_version);
 RUN(test_odrive_bad_checksum_reply_is_not_taken);
 RUN(test_odrive_power_up_latch_and_faults);
 RUN(test_odrive_polls_are_not_starved_by_a_torque_changing_every_tick);
+RUN(test_odrive_keeps_one_line_in_flight_with_a_torque_changing_every_tick);
+RUN(test_odrive_estop_zero_goes_behind_at_most_the_line_on_the_wire);
 RUN(test_app_telemetry_every_fifth_tick);
 RUN(test_app_link_full_counts_drops);
 RUN(test_app_host_silence_stops_an_armed_trial);

@@ -91,7 +91,7 @@ uint8_t u8_of(double v) { return v >= 0.0 && v <= 255.0 ? static_cast<uint8_t>(v
 
 }  // namespace
 
-OdriveConfig odrive_default_config(uint32_t refresh_us, double need_nm) {
+OdriveConfig odrive_default_config(uint32_t refresh_us, double need_nm, uint32_t baud) {
   OdriveConfig c;
   c.axis = 0;
   c.refresh_us = refresh_us;
@@ -106,7 +106,14 @@ OdriveConfig odrive_default_config(uint32_t refresh_us, double need_nm) {
   c.min_watchdog_s = 2.0 * static_cast<double>(refresh_us) * 1e-6;
   c.max_watchdog_s = 0.5;
   c.arm_timeout_us = 1000000;
+  c.baud = baud;
   return c;
+}
+
+uint32_t wire_time_us(uint32_t n, uint32_t baud) {
+  if (baud == 0) return 0xFFFFFFFFu;
+  const uint64_t bit_us = static_cast<uint64_t>(n) * 10u * 1000000u * 33u;
+  return static_cast<uint32_t>(bit_us / (32ull * baud) + 1u);
 }
 
 int32_t quantise_torque(double nm) {
@@ -200,7 +207,9 @@ OdriveAscii::OdriveAscii(Link& uart, const OdriveConfig& config)
       idle_clear_us_(0),
       idle_cleared_(false),
       ours_(false),
-      idle_sent_(false) {}
+      idle_sent_(false),
+      wire_sent_us_(0),
+      wire_line_us_(0) {}
 
 // The settings' verdict, the first failing check (proto::OdriveReason codes).
 uint8_t OdriveAscii::judge() const {
@@ -428,7 +437,7 @@ bool OdriveAscii::send_query(uint32_t now_us) {
     n = put_str(buf, sizeof buf, n, query == kQueryError ? ".error" : ".current_state");
   }
   n = finish_line(buf, sizeof buf, n, cfg_.checksum);
-  if (n == 0 || !uart_.write(reinterpret_cast<const uint8_t*>(buf), n)) return false;
+  if (!send_line(buf, n)) return false;
   waiting_ = true;
   pending_query_ = query;
   if (query >= kSettingCount) next_status_ = query == kQueryError ? kQueryState : kQueryError;
@@ -444,7 +453,20 @@ bool OdriveAscii::send_text(const char* text, const char* suffix) {
   n = put_str(buf, sizeof buf, n, text);
   n = put_str(buf, sizeof buf, n, suffix);
   n = finish_line(buf, sizeof buf, n, cfg_.checksum);
-  return n != 0 && uart_.write(reinterpret_cast<const uint8_t*>(buf), n);
+  return send_line(buf, n);
+}
+
+// Every line goes through here: it is in flight for its time on the wire.
+bool OdriveAscii::send_line(const char* buf, uint8_t n) {
+  if (n == 0 || !uart_.write(reinterpret_cast<const uint8_t*>(buf), n)) return false;
+  wire_line_us_ = wire_time_us(n, cfg_.baud);
+  wire_sent_us_ = now_us_;
+  return true;
+}
+
+// Elapsed time, unsigned: safe across the 71-minute wrap of micros().
+bool OdriveAscii::wire_free(uint32_t now_us) const {
+  return static_cast<uint32_t>(now_us - wire_sent_us_) >= wire_line_us_;
 }
 
 bool OdriveAscii::send_request(uint32_t state) {
@@ -512,25 +534,30 @@ bool OdriveAscii::send_state_step(uint32_t now_us) {
 bool OdriveAscii::update(uint32_t now_us, double motor_nm) {
   now_us_ = now_us;
   receive(now_us);
-  // One line per tick at most: the torque first, the status query after,
-  // except that a query two poll periods late goes first: a torque that
-  // changes every tick would otherwise starve the polls (issue 22).
-  const bool poll_late =
-      !waiting_ && sent_any_ &&
-      (!polled_any_ || static_cast<uint32_t>(now_us - last_poll_us_) >= 2 * cfg_.poll_us);
-  if (poll_late && send_query(now_us)) return false;
+  // At most one line in flight (the header): nothing waits in the UART's
+  // buffer, so whatever is decided next goes out next.
+  if (!wire_free(now_us)) return false;
   // Nothing but zero unless armed, or arming, with settings judged good;
   // never more than the drive's own cap.
   const bool may = want_closed_ && read_ == kSettingCount && verdict_ == kReasonOk;
   int32_t q = may ? quantise_torque(motor_nm) : 0;
   if (q > cap_q_) q = cap_q_;
   if (q < -cap_q_) q = -cap_q_;
+  // One line per tick at most: a change to zero first (a Stop or e-stop is
+  // queued behind nothing), then a status query two poll periods late (a
+  // torque that changes every tick would otherwise starve the polls,
+  // issue 22), then the torque, then a state step or the regular query.
+  const bool to_zero = sent_any_ && q == 0 && (last_q_ != 0 || zero_again_);
+  const bool poll_late =
+      !waiting_ && sent_any_ &&
+      (!polled_any_ || static_cast<uint32_t>(now_us - last_poll_us_) >= 2 * cfg_.poll_us);
+  if (!to_zero && poll_late && send_query(now_us)) return false;
   const bool due = !sent_any_ || q != last_q_ || zero_again_ ||
                    static_cast<uint32_t>(now_us - last_sent_us_) >= cfg_.refresh_us;
   if (due) {
     char buf[32];
     const uint8_t n = format_torque_command(buf, sizeof buf, cfg_.axis, q, cfg_.checksum);
-    if (n != 0 && uart_.write(reinterpret_cast<const uint8_t*>(buf), n)) {
+    if (send_line(buf, n)) {
       zero_again_ = q == 0 && sent_any_ && last_q_ != 0;
       sent_any_ = true;
       last_q_ = q;

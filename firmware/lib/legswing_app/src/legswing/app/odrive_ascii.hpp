@@ -6,8 +6,15 @@
 //   w axis<N>.requested_state 8 | 1   closed loop | idle
 //   sc                      clear every error
 //
-// At 115200 baud one line takes about 1 ms, so the torque is sent when it
-// changes and re-sent every refresh period, never every tick. The re-send is
+// At 115200 baud one line takes about 1.4 ms, so the torque is sent when it
+// changes and re-sent every refresh period, never more than the wire takes.
+// At most one line is in flight: the driver writes a line only once the one
+// before has left the wire by its own count (the line's bytes x 10 bits /
+// baud, plus 1/32 for a UART a little slower than nominal), so the UART's
+// buffer never holds a queue of stale torques. The newest torque goes out
+// when the wire is free, a change to zero (Stop, e-stop, fault) before
+// anything else: a torque reaches the ODrive at most one longest line plus
+// its own line after the tick that decided it (docs/rig.md, "UART budget"). The re-send is
 // a full `c` command rather than `u <axis>` (watchdog feed only): a UART line
 // has no delivery guarantee, and re-asserting the torque bounds the life of
 // a damaged command to one refresh period. With `checksum` every line
@@ -66,10 +73,15 @@ struct OdriveConfig {
   double min_watchdog_s;      ///< watchdog_timeout accepted from ...
   double max_watchdog_s;      ///< ... to (s)
   uint32_t arm_timeout_us;    ///< closed loop not confirmed this long after arming: reason
+  uint32_t baud;              ///< the UART's rate: a line's time on the wire (8N1)
 };
 
 // need_nm: the largest torque the firmware asks (AppConfig motor_max).
-OdriveConfig odrive_default_config(uint32_t refresh_us, double need_nm);
+OdriveConfig odrive_default_config(uint32_t refresh_us, double need_nm, uint32_t baud = 115200);
+
+// Microseconds n bytes take on the wire at baud (10 bits each, 8N1), plus
+// 1/32, rounded up: how long the driver counts a line in flight.
+uint32_t wire_time_us(uint32_t n, uint32_t baud);
 
 // Motor torque in units of 1e-4 N*m, rounded half away from zero; 0 for a
 // non-finite value, clamped to +-1e8 (10 kN*m, far beyond any ODrive).
@@ -131,6 +143,8 @@ class OdriveAscii : public Motor {
   bool send_state_step(uint32_t now_us);
   bool send_text(const char* text, const char* suffix);
   bool send_request(uint32_t state);
+  bool send_line(const char* buf, uint8_t n);
+  bool wire_free(uint32_t now_us) const;
   bool fault_error() const;
 
   Link& uart_;
@@ -173,6 +187,8 @@ class OdriveAscii : public Motor {
   bool idle_cleared_;
   bool ours_;             ///< this driver armed the drive, and it has not been seen idle since
   bool idle_sent_;        ///< an idle request went out since the disarming
+  uint32_t wire_sent_us_; ///< when the last line was written ...
+  uint32_t wire_line_us_; ///< ... and its time on the wire (0: none yet)
 };
 
 }  // namespace app
