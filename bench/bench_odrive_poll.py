@@ -14,7 +14,8 @@ directly: a new value every tick. Prints ``name: value unit`` lines:
   upper bound), over the torques upstream took; and the age of the torque
   upstream holds, over every tick;
 - then a stop (zero torque and disarm, as at an e-stop): the ticks until
-  upstream applies no torque.
+  upstream applies no torque, after the run and then at STOP_PHASES points
+  of the line pattern (re-armed in between): the largest.
 
 Run: ``python bench/bench_odrive_poll.py [--seconds 10] [--tiny]``.
 """
@@ -36,6 +37,7 @@ from legswing.host.twin import odrive_upstream as up  # noqa: E402
 
 CONNECT_TICKS = 3000
 STOP_TICKS = 1000
+STOP_PHASES = 30  # stops after 5, 6, ... ticks of the sawtooth: each line of the pattern
 STATUS_QUERIES = ("r axis0.error", "r axis0.current_state")  # not the settings read at connect
 SAW_STEPS = 4000  # distinct torques: 0.1000 .. 0.4999 N*m, under the rig's 1.07 N*m cap
 
@@ -45,17 +47,21 @@ def torque_at(k: int) -> float:
     return 0.1 + 1e-4 * (k % SAW_STEPS)
 
 
+def arm(driver: object, t_us: int) -> int:
+    """Ticks until the driver has upstream in closed loop (connect, clear the
+    power-up latch, arm); the time after."""
+    for _ in range(CONNECT_TICKS):
+        driver.tick(t_us, 0.0)  # type: ignore[attr-defined]
+        t_us += 1000
+        if driver.ready:  # type: ignore[attr-defined]
+            return t_us
+    raise RuntimeError("the driver never connected to upstream's ODrive")
+
+
 def run(seconds: float) -> dict[str, float]:
     odrive = up.powered_odrive()
     driver = _native.OdriveDriver(odrive)
-    t_us = 1000
-    for _ in range(CONNECT_TICKS):  # connect, clear the power-up latch, arm (closed loop)
-        driver.tick(t_us, 0.0)
-        t_us += 1000
-        if driver.ready:
-            break
-    if not driver.ready:
-        raise RuntimeError("the driver never connected to upstream's ODrive")
+    t_us = arm(driver, 1000)
     driver.take_uart()
     ticks = int(seconds * 1000)
     poll_ticks: list[int] = []
@@ -76,7 +82,18 @@ def run(seconds: float) -> dict[str, float]:
                 latencies.append(k - decided[now])
                 held = now
             ages.append(k - decided[now])
-    zero_ms = stop_to_zero_ms(driver, odrive, t_us)
+    zero_ms, t_us = stop_to_zero_ms(driver, odrive, t_us)
+    phase_ms = []
+    for phase in range(STOP_PHASES):
+        for _ in range(100):  # idle, then armed again
+            driver.tick(t_us, 0.0, False)
+            t_us += 1000
+        t_us = arm(driver, t_us)
+        for k in range(5 + phase):
+            driver.tick(t_us, torque_at(k))
+            t_us += 1000
+        ms, t_us = stop_to_zero_ms(driver, odrive, t_us)
+        phase_ms.append(ms)
     gaps = np.diff(poll_ticks) if len(poll_ticks) > 1 else np.array([ticks])
     lat = np.array(latencies or [ticks])
     return {
@@ -89,21 +106,22 @@ def run(seconds: float) -> dict[str, float]:
         "latency_max_ms": float(lat.max()),
         "held_torque_age_max_ms": float(max(ages or [ticks])),
         "stop_to_zero_torque_ms": zero_ms,
+        "stop_to_zero_torque_phases_max_ms": max(phase_ms),
         "missed_replies": float(driver.missed_replies),
         "driver_faulted": float(driver.faulted),
     }
 
 
-def stop_to_zero_ms(driver: object, odrive: object, t_us: int) -> float:
+def stop_to_zero_ms(driver: object, odrive: object, t_us: int) -> tuple[float, int]:
     """From the tick that stops (zero torque, disarm: what App::tick does at an
     e-stop) to the first tick after which upstream applies no torque, behind
-    the lines the changing torque left in the buffer."""
+    the lines the changing torque left in the buffer; and the time after."""
     for k in range(1, STOP_TICKS + 1):
         driver.tick(t_us, 0.0, False)  # type: ignore[attr-defined]
         t_us += 1000
         if odrive.state()["torque"] == 0.0:  # type: ignore[attr-defined]
-            return float(k)
-    return float("inf")
+            return float(k), t_us
+    return float("inf"), t_us
 
 
 UNITS = {"polls_per_s": "1/s", "torques_taken_per_s": "1/s", "missed_replies": "replies",

@@ -10,18 +10,23 @@ behind a full buffer of stale torques).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from legswing import _native
 from legswing.host.twin import odrive_upstream as up
 from tests.odrive_upstream_fixture import require_upstream_odrive
 
-# The longest line on the wire (30 bytes, 2.69 ms: the next is written at the
-# 3 ms tick), then the torque's own 16 bytes (1.43 ms), seen at the next tick.
-BOUND_MS = 5
+# docs/rig.md, "UART budget". A stop's zero: behind at most the longest line
+# (30 bytes, 2.69 ms), then its own 16 bytes (1.43 ms): 3.4 ms, seen a tick
+# later. The torque held: between two torque lines at most one poll (26
+# bytes): the next written within 5 ticks, there 1.43 ms later.
+STOP_BOUND_MS = 5
+AGE_BOUND_MS = 7
 
 
-def _armed() -> tuple[object, object, int]:
+def _armed() -> tuple[Any, Any, int]:
     require_upstream_odrive()
     odrive = up.powered_odrive()
     driver = _native.OdriveDriver(odrive)
@@ -47,11 +52,22 @@ def test_torque_changing_every_tick_reaches_upstream_within_the_bound() -> None:
         driver.tick(t_us, _torque(k))
         t_us += 1000
         decided[float(np.float32(round(_torque(k), 4)))] = k
-        held = float(odrive.state()["input_torque"])  # type: ignore[attr-defined]
+        held = float(odrive.state()["input_torque"])
         if k >= 20:
             ages.append(k - decided[held])
-    assert max(ages) <= BOUND_MS
+    assert max(ages) <= AGE_BOUND_MS
     assert not driver.faulted and driver.missed_replies == 0
+
+
+def _stop(driver: Any, odrive: Any, t_us: int) -> tuple[int, int]:
+    """Zero and disarm (App::tick at an e-stop) until upstream's input_torque_
+    is zero: (ms, time after)."""
+    for ms in range(1, 40):
+        driver.tick(t_us, 0.0, False)
+        t_us += 1000
+        if odrive.state()["input_torque"] == 0.0:
+            return ms, t_us
+    raise AssertionError("upstream never took the zero")
 
 
 def test_stop_zero_reaches_upstream_within_the_bound_at_every_phase() -> None:
@@ -61,12 +77,8 @@ def test_stop_zero_reaches_upstream_within_the_bound_at_every_phase() -> None:
         for k in range(5 + phase):
             driver.tick(t_us, _torque(10 * phase + k))
             t_us += 1000
-        assert odrive.state()["torque"] > 0.0  # type: ignore[attr-defined]
-        for ms in range(1, 40):
-            driver.tick(t_us, 0.0, False)  # zero and disarm, as App::tick at an e-stop
-            t_us += 1000
-            if odrive.state()["input_torque"] == 0.0:  # type: ignore[attr-defined]
-                break
+        assert odrive.state()["torque"] > 0.0
+        ms, t_us = _stop(driver, odrive, t_us)
         worst = max(worst, ms)
         for _ in range(100):  # disarmed (idle), then armed again for the next phase
             driver.tick(t_us, 0.0, False)
@@ -77,4 +89,4 @@ def test_stop_zero_reaches_upstream_within_the_bound_at_every_phase() -> None:
             if driver.ready:
                 break
         assert driver.ready
-    assert worst <= BOUND_MS
+    assert worst <= STOP_BOUND_MS
