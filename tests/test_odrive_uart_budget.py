@@ -18,11 +18,12 @@ from legswing import _native
 from legswing.host.twin import odrive_upstream as up
 from tests.odrive_upstream_fixture import require_upstream_odrive
 
-# docs/rig.md, "UART budget". A stop's zero: behind at most the longest line
-# (30 bytes, 2.69 ms), then its own 16 bytes (1.43 ms): 3.4 ms, seen a tick
-# later. The torque held: between two torque lines at most one poll (26
-# bytes): the next written within 5 ticks, there 1.43 ms later.
-STOP_BOUND_MS = 5
+# docs/rig.md, "UART budget". A stop's zero: written at once, behind the rest
+# of the line on the wire (at most 1.69 ms of the longest), then its own 16
+# bytes (1.43 ms): 3.1 ms, seen at the 4 ms tick. The torque held: between two
+# torque lines at most one poll (26 bytes): the next written within 5 ticks,
+# there 1.43 ms later.
+STOP_BOUND_MS = 4
 AGE_BOUND_MS = 7
 
 

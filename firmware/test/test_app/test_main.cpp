@@ -451,10 +451,11 @@ void test_odrive_estop_zero_goes_behind_at_most_the_line_on_the_wire() {
       od.set_closed_loop(false);  // Stop, e-stop, fault: App::tick's zero and disarm
       od.update(t, 0.0);
     }
-    // Bound: the longest line on the wire (30 bytes, 2.69 ms: the zero is
-    // written at the 3 ms tick) and the zero's own 16 bytes (1.43 ms), seen
-    // at the next tick: 5 ms (before: ~20 ms behind the queued torques).
-    CHECK(zero_at != 0 && zero_at - stop <= 5000);
+    // Bound: the zero is written at once, behind the rest of the line on
+    // the wire (the longest, 30 bytes, 2.69 ms, written a tick before: 1.69
+    // ms left), then its own 16 bytes (1.43 ms): 3.1 ms, seen at the 4 ms
+    // tick (before: up to ~20 ms behind the queued torques).
+    CHECK(zero_at != 0 && zero_at - stop <= 4000);
   }
 }
 

@@ -459,7 +459,9 @@ bool OdriveAscii::send_text(const char* text, const char* suffix) {
 // Every line goes through here: it is in flight for its time on the wire.
 bool OdriveAscii::send_line(const char* buf, uint8_t n) {
   if (n == 0 || !uart_.write(reinterpret_cast<const uint8_t*>(buf), n)) return false;
-  wire_line_us_ = wire_time_us(n, cfg_.baud);
+  const uint32_t elapsed = static_cast<uint32_t>(now_us_ - wire_sent_us_);
+  const uint32_t left = elapsed < wire_line_us_ ? wire_line_us_ - elapsed : 0;  // a zero's queue
+  wire_line_us_ = left + wire_time_us(n, cfg_.baud);
   wire_sent_us_ = now_us_;
   return true;
 }
@@ -534,24 +536,24 @@ bool OdriveAscii::send_state_step(uint32_t now_us) {
 bool OdriveAscii::update(uint32_t now_us, double motor_nm) {
   now_us_ = now_us;
   receive(now_us);
-  // At most one line in flight (the header): nothing waits in the UART's
-  // buffer, so whatever is decided next goes out next.
-  if (!wire_free(now_us)) return false;
   // Nothing but zero unless armed, or arming, with settings judged good;
   // never more than the drive's own cap.
   const bool may = want_closed_ && read_ == kSettingCount && verdict_ == kReasonOk;
   int32_t q = may ? quantise_torque(motor_nm) : 0;
   if (q > cap_q_) q = cap_q_;
   if (q < -cap_q_) q = -cap_q_;
-  // One line per tick at most: a change to zero first (a Stop or e-stop is
-  // queued behind nothing), then a status query two poll periods late (a
+  // One line per tick at most, and one line in flight (the header): a line
+  // is written once the one before has left the wire, except a change to
+  // zero (Stop, e-stop, fault), which goes at once, behind only the rest of
+  // the line on the wire. Then a status query two poll periods late (a
   // torque that changes every tick would otherwise starve the polls,
   // issue 22), then the torque, then a state step or the regular query.
-  const bool to_zero = sent_any_ && q == 0 && (last_q_ != 0 || zero_again_);
+  const bool to_zero = sent_any_ && q == 0 && last_q_ != 0;
+  if (!to_zero && !wire_free(now_us)) return false;
   const bool poll_late =
       !waiting_ && sent_any_ &&
       (!polled_any_ || static_cast<uint32_t>(now_us - last_poll_us_) >= 2 * cfg_.poll_us);
-  if (!to_zero && poll_late && send_query(now_us)) return false;
+  if (!to_zero && !zero_again_ && poll_late && send_query(now_us)) return false;
   const bool due = !sent_any_ || q != last_q_ || zero_again_ ||
                    static_cast<uint32_t>(now_us - last_sent_us_) >= cfg_.refresh_us;
   if (due) {

@@ -12,9 +12,9 @@
 // before has left the wire by its own count (the line's bytes x 10 bits /
 // baud, plus 1/32 for a UART a little slower than nominal), so the UART's
 // buffer never holds a queue of stale torques. The newest torque goes out
-// when the wire is free, a change to zero (Stop, e-stop, fault) before
-// anything else: a torque reaches the ODrive at most one longest line plus
-// its own line after the tick that decided it (docs/rig.md, "UART budget"). The re-send is
+// when the wire is free; a change to zero (Stop, e-stop, fault) goes at
+// once, behind only the rest of the line on the wire (docs/rig.md, "UART
+// budget", derives the bounds). The re-send is
 // a full `c` command rather than `u <axis>` (watchdog feed only): a UART line
 // has no delivery guarantee, and re-asserting the torque bounds the life of
 // a damaged command to one refresh period. With `checksum` every line
