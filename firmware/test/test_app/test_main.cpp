@@ -27,6 +27,8 @@ void test_torque_format_and_quantisation() {
   CHECK(quantise_torque(4.55542) == 45554 && quantise_torque(-0.00005) == -1);
   CHECK(quantise_torque(0.0 / 0.0) == 0 && quantise_torque(1e300) == 100000000);
   CHECK(format_torque_command(buf, 8, 0, 12345, true) == 0);  // too small: refused
+  // n x 10 bits / 115200 baud, + 1/32, rounded up (docs/rig.md's table)
+  CHECK(wire_time_us(16, 115200) == 1433 && wire_time_us(30, 115200) == 2686);
 }
 
 void test_imu_map_axes_sign_offset_wrap() {

@@ -461,7 +461,8 @@ bool OdriveAscii::send_line(const char* buf, uint8_t n) {
   if (n == 0 || !uart_.write(reinterpret_cast<const uint8_t*>(buf), n)) return false;
   const uint32_t elapsed = static_cast<uint32_t>(now_us_ - wire_sent_us_);
   const uint32_t left = elapsed < wire_line_us_ ? wire_line_us_ - elapsed : 0;  // a zero's queue
-  wire_line_us_ = left + wire_time_us(n, cfg_.baud);
+  const uint32_t own = wire_time_us(n, cfg_.baud);
+  wire_line_us_ = left > 0xFFFFFFFFu - own ? 0xFFFFFFFFu : left + own;
   wire_sent_us_ = now_us_;
   return true;
 }
