@@ -39,7 +39,7 @@ from legswing.sim.rig import (  # b <= 1 holds the rig's b
     RigTrialRunner,
 )
 from legswing.sim.sweep_grid import Plants, SweepSpec, SweepTable, box_grid, family_laws
-from legswing.sim.sweep_run import run_sweep_spec
+from legswing.sim.sweep_run import BlockRunner, run_sweep_spec
 
 NOISES = (0.02, 0.05)  # rad/s on the measured omega at the event
 SEEDS = (0, 1, 2, 3, 4)
@@ -89,8 +89,13 @@ def settings(base: Params | None = None,
 
 
 def run_setting(setting: Setting, noise: float, grid: int, periods: int,
-                workers: int | None, plants: Plants | None = None) -> SweepTable:
-    """One setting over the box's grid, or over ``plants`` (drawn from a fit)."""
+                workers: int | None, plants: Plants | None = None, engine: str = "native",
+                block_runner: BlockRunner | None = None) -> SweepTable:
+    """One setting over the box's grid, or over ``plants`` (drawn from a fit).
+
+    ``engine`` "sih" (plants with Coulomb friction, offset or delay) runs
+    each on the SIH stack through ``block_runner`` (sweep_run.run_sweep_spec).
+    """
     params = setting.params
     if noise > 0.0:
         r_sd = kf_r_for(noise, params)
@@ -101,7 +106,7 @@ def run_setting(setting: Setting, noise: float, grid: int, periods: int,
         start_errors=(0.3, -0.3) if noise == 0.0 else (0.3,),
         seeds=(0,) if noise == 0.0 else SEEDS, noise_sd=noise, periods=periods,
     )
-    return run_sweep_spec(spec, "native", workers=workers)
+    return run_sweep_spec(spec, engine, workers=workers, block_runner=block_runner)
 
 
 def _law_rows(table: SweepTable, law: int) -> np.ndarray:
@@ -217,18 +222,21 @@ def _plant_metric(table: SweepTable, law: int, key: str) -> np.ndarray:
 
 
 def compare(out_dir: Path, grid: int = 11, periods: int = 30, noises: tuple[float, ...] = NOISES,
-            workers: int | None = None, plants: Plants | None = None) -> tuple[str, list[Path]]:
+            workers: int | None = None, plants: Plants | None = None, engine: str = "native",
+            block_runner: BlockRunner | None = None) -> tuple[str, list[Path]]:
     """Run everything; return the markdown table and the figure paths.
 
     ``plants`` (drawn from a fitted plant) replace the box's grid; they have
-    no m x c grid, so no heat maps.
+    no m x c grid, so no heat maps. With noise on the sih engine the noise
+    is the SIH IMU's per sample (legswing.host.twin.sweep_sih), not per event.
     """
     rows: list[LawRow] = []
     figures: list[Path] = []
     for noise in (0.0, *noises):
         tables = {}
         for setting in settings():
-            table = run_setting(setting, noise, grid, periods, workers, plants)
+            table = run_setting(setting, noise, grid, periods, workers, plants, engine,
+                                block_runner)
             tables[setting.label] = table
             rows += summarize(setting, noise, table)
         if plants is None:

@@ -5,8 +5,8 @@ engine's copy-free C++ twin of it). Its axes:
 
 - plants: (m, c) pairs, a regular m x c grid over the paper's box or random
   draws from it (a Monte Carlo with a stated seed), or general pendulums
-  (I, G, c, k) drawn from a fitted plant's uncertainty
-  (:func:`fitted_draws`, legswing.sim.plant_draws);
+  (I, G, c, k, and tau_c, theta0, d for the SIH stack) drawn from a
+  fitted plant's uncertainty (:func:`fitted_draws`, legswing.sim.plant_draws);
 - start errors: z(0) = (1 + e) z0;
 - noise seeds: seed s gives the omega noise the controller sees at each
   event, ``noise_sd * default_rng(s).standard_normal(2 (periods + 1))``
@@ -31,7 +31,7 @@ from legswing.sim.law_preset import FAMILIES, LawFamily, family
 from legswing.sim.linearize import PAPER_BOX
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant_draws import draw_plants
-from legswing.sim.plant_model import PlantFile
+from legswing.sim.plant_model import DEFAULT_COULOMB_SMOOTHING, PlantFile, PlantParameters
 from legswing.sim.reference.params import VARIANT_NAMES, Params
 
 # The native engine's integrator and step (s): tests/test_sweep_native.py
@@ -99,9 +99,10 @@ def grid_values(lo: float, hi: float, n: int) -> np.ndarray:
 
 
 # Terms of the fitted model the event-level engines do not simulate (they
-# integrate I theta'' = u - c theta' - G sin(theta) - k theta between crossings).
+# integrate I theta'' = u - c theta' - G sin(theta) - k theta between crossings):
+# plants with any of them run on the SIH stack (engine "sih").
 EVENT_MISSING_TERMS = ("coulomb", "angle_offset", "torque_delay")
-DRAWN_COLUMNS = ("inertia", "gravity_moment", "stiffness")  # table columns of drawn plants
+DRAWN_COLUMNS = ("inertia", "gravity_moment", "stiffness", *EVENT_MISSING_TERMS)  # drawn plants
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,8 @@ class Plants:
     unless ``inertia`` and ``gravity_moment`` are given (drawn plants): then
     each plant is ``Pendulum(inertia, gravity_moment, c, stiffness)`` and
     ``m`` is its point-mass equivalent I / l^2 (for the tables and figures).
+    Plants drawn from a fit also carry its Coulomb friction, angle offset
+    and torque delay, which only the SIH stack simulates.
     """
 
     m: np.ndarray  # kg
@@ -121,6 +124,10 @@ class Plants:
     inertia: np.ndarray | None = None  # kg*m^2 (drawn plants)
     gravity_moment: np.ndarray | None = None  # N*m
     stiffness: np.ndarray | None = None  # N*m/rad
+    coulomb: np.ndarray | None = None  # N*m (plants drawn from a fit)
+    angle_offset: np.ndarray | None = None  # rad
+    torque_delay: np.ndarray | None = None  # s
+    coulomb_smoothing: float = DEFAULT_COULOMB_SMOOTHING  # rad/s, the fit's tanh width
 
     def __len__(self) -> int:
         return len(self.m)
@@ -130,15 +137,46 @@ class Plants:
             return None if a is None else a[lo:hi]
 
         return Plants(self.m[lo:hi], self.c[lo:hi], None, self.source, cut(self.inertia),
-                      cut(self.gravity_moment), cut(self.stiffness))
+                      cut(self.gravity_moment), cut(self.stiffness), cut(self.coulomb),
+                      cut(self.angle_offset), cut(self.torque_delay), self.coulomb_smoothing)
+
+    def missing_terms(self) -> list[str]:
+        """The terms some plant has that the event-level engines do not simulate."""
+        return [t for t in EVENT_MISSING_TERMS
+                if getattr(self, t) is not None and bool(np.any(getattr(self, t) != 0.0))]
 
     def pendulums(self, length: float) -> list[Pendulum]:
-        """Each plant as the pendulum the engines integrate."""
+        """Each plant as the pendulum the event-level engines integrate.
+
+        ValueError if a plant has a term they do not simulate: dropping it
+        would sweep another plant than the one fitted.
+        """
+        missing = self.missing_terms()
+        if missing:
+            raise ValueError(
+                f"the event-level sweep engines simulate I, G, c and k only, and these plants "
+                f"have {', '.join(missing)}: run them on the SIH stack (--engine sih)")
         if self.inertia is None or self.gravity_moment is None:
             return [Pendulum.point_mass(m, c, length) for m, c in zip(self.m.tolist(), self.c.tolist())]
         k = self.stiffness if self.stiffness is not None else np.zeros(len(self.m))
         return [Pendulum(i, g, c, s) for i, g, c, s in zip(
             self.inertia.tolist(), self.gravity_moment.tolist(), self.c.tolist(), k.tolist())]
+
+    def plant_parameters(self, length: float) -> list[PlantParameters]:
+        """Each plant with every term of the fitted model (what the SIH plant integrates)."""
+        if self.inertia is None or self.gravity_moment is None:
+            return [PlantParameters.of_pendulum(Pendulum.point_mass(m, c, length))
+                    for m, c in zip(self.m.tolist(), self.c.tolist())]
+        n = len(self.m)
+
+        def col(a: np.ndarray | None) -> list[float]:
+            return (a if a is not None else np.zeros(n)).tolist()
+
+        return [PlantParameters(inertia=i, gravity_moment=g, viscous=c, coulomb=tc, angle_offset=th0,
+                                torque_delay=d, stiffness=k)
+                for i, g, c, tc, th0, d, k in zip(
+                    col(self.inertia), col(self.gravity_moment), col(self.c), col(self.coulomb),
+                    col(self.angle_offset), col(self.torque_delay), col(self.stiffness))]
 
 
 def box_grid(n_m: int, n_c: int | None = None) -> Plants:
@@ -160,24 +198,20 @@ def box_draws(n: int, seed: int) -> Plants:
 
 
 def fitted_draws(plant: PlantFile, n: int, seed: int, length: float = 1.0) -> Plants:
-    """n plants from a fitted plant.json's uncertainty (legswing.sim.plant_draws).
+    """n plants from a fitted plant.json's uncertainty (legswing.sim.plant_draws), every term kept.
 
-    ValueError (one line) if the fit has a term the event-level engines
-    cannot simulate: Coulomb friction, an angle offset or a torque delay
-    whose value or sd is not zero. Dropping it would sweep another plant
-    than the one fitted; the SIH plant of `sim rig --plant` runs them.
+    Plants with Coulomb friction, an angle offset or a torque delay
+    (:meth:`Plants.missing_terms`) run on the SIH stack only.
     """
-    present = [t for t in EVENT_MISSING_TERMS
-               if (plant.values.get(t) or 0.0) != 0.0 or (plant.sds.get(t) or 0.0) != 0.0]
-    if present:
-        raise ValueError(
-            f"the event-level sweep engines simulate I, G, c and k only, and this plant has "
-            f"{', '.join(present)}: run it at tick level with `legswing sim rig --plant`")
     draws = draw_plants(plant, n, seed)
-    inertia = np.array([p.inertia for p in draws])
-    return Plants(inertia / (length * length), np.array([p.viscous for p in draws]), None,
-                  f"fit draws seed {seed}", inertia, np.array([p.gravity_moment for p in draws]),
-                  np.array([p.stiffness for p in draws]))
+
+    def col(name: str) -> np.ndarray:
+        return np.array([getattr(p, name) for p in draws])
+
+    inertia = col("inertia")
+    return Plants(inertia / (length * length), col("viscous"), None, f"fit draws seed {seed}",
+                  inertia, col("gravity_moment"), col("stiffness"), col("coulomb"),
+                  col("angle_offset"), col("torque_delay"), plant.coulomb_smoothing)
 
 
 @dataclass(frozen=True)
@@ -246,6 +280,7 @@ class SweepTable:
     spec: SweepSpec
     columns: dict[str, np.ndarray]
     error_pct: np.ndarray  # (runs, periods + 1), NaN after a stop
+    engine: str = ""  # what ran it (sweep_run sets it): "native", "scipy" or "sih"
 
     @property
     def law_names(self) -> list[str]:

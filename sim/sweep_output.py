@@ -1,9 +1,12 @@
 """A sweep table on disk and on screen: CSV or Parquet, text table, figures.
 
-The file has one row per run, columns plant, m, c, start_error, seed, law
-(its name), settle_2, settle_10 (-1 = never within the run),
-final_error_pct, stopped, overshoot_pct, mean_abs_torque (when the engine
-reports it), and optionally err_0 .. err_N, the error of every period. Floats are written with ``repr``, so reading the CSV back gives the
+The file has one row per run, columns plant, m, c (and for plants drawn
+from a fit inertia, gravity_moment, stiffness, coulomb, angle_offset,
+torque_delay), start_error, seed, law (its name), settle_2, settle_10 (-1 =
+never within the run), final_error_pct, stopped, overshoot_pct,
+mean_abs_torque (when the engine reports it), engine (what simulated the
+run: native, scipy or sih; never mix them up), and optionally err_0 ..
+err_N, the error of every period. Floats are written with ``repr``, so reading the CSV back gives the
 same doubles. Parquet needs pyarrow (``pip install 'legswing[parquet]'``).
 """
 
@@ -18,8 +21,20 @@ import numpy as np
 from legswing.sim.sweep_grid import SweepTable
 
 FORMATS = ("csv", "parquet")
-_COLUMNS = ("plant", "m", "c", "inertia", "gravity_moment", "stiffness", "start_error", "seed", "law", "settle_2", "settle_10",
+_COLUMNS = ("plant", "m", "c", "inertia", "gravity_moment", "stiffness", "coulomb", "angle_offset",
+            "torque_delay", "start_error", "seed", "law", "settle_2", "settle_10",
             "final_error_pct", "stopped", "overshoot_pct", "mean_abs_torque")
+# How each engine simulates, for the summaries' first line.
+ENGINE_NOTES = {
+    "native": "event level, the core's on_event against the C++ pendulum (I, G, c, k)",
+    "scipy": "event level, the Python reference against solve_ivp (I, G, c, k)",
+    "sih": "tick level, the SIH stack: the firmware's App and core, the C++ plant, IMU and drive",
+}
+
+
+def engine_line(table: SweepTable) -> str:
+    """Which engine ran the table, and what that means."""
+    return f"engine: {table.engine} ({ENGINE_NOTES.get(table.engine, 'unknown')})"
 
 
 class ParquetMissing(RuntimeError):
@@ -30,6 +45,8 @@ def table_columns(table: SweepTable, per_period: bool = False) -> dict[str, np.n
     """The file's columns, law as its name, in file order."""
     cols = {k: table.columns[k] for k in _COLUMNS if k in table.columns}
     cols["law"] = np.asarray(table.law_names, dtype=object)[table.columns["law"]]
+    if table.engine:
+        cols["engine"] = np.full(len(cols["law"]), table.engine, dtype=object)
     if per_period:
         for k in range(table.error_pct.shape[1]):
             cols[f"err_{k}"] = table.error_pct[:, k]
@@ -77,7 +94,7 @@ def format_grid_table(table: SweepTable, threshold: str = "settle_2") -> str:
     n_m, n_c = shape
     ms = table.spec.plants.m.reshape(shape)[:, 0]
     cs = table.spec.plants.c.reshape(shape)[0, :]
-    lines = []
+    lines = [engine_line(table)] if table.engine else []
     header = "m \\ c  " + " ".join(f"{c:6.3f}" for c in cs)
     for law, name in enumerate(table.law_names):
         rows = table.select(law)
@@ -98,7 +115,8 @@ def format_grid_table(table: SweepTable, threshold: str = "settle_2") -> str:
 
 def format_summary(table: SweepTable) -> str:
     """Per law over every plant, start and seed: how often it never settles."""
-    lines = [f"{'law':24} {'runs':>8} {'never <2 %':>11} {'never <10 %':>12} "
+    lines = [engine_line(table)] if table.engine else []
+    lines += [f"{'law':24} {'runs':>8} {'never <2 %':>11} {'never <10 %':>12} "
              f"{'median settle_2':>16} {'max |final| %':>14}"]
     law = table.columns["law"]
     for k, name in enumerate(table.law_names):
@@ -208,7 +226,7 @@ def monte_carlo_figure(table: SweepTable, path: Path, threshold: str = "settle_2
     assert image is not None
     fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="runs that never settle (%)")
     spec = table.spec
-    fig.suptitle(f"Monte Carlo over the box: {len(spec.plants)} plants ({spec.plants.source}), "
+    fig.suptitle(f"Monte Carlo: {len(spec.plants)} plants ({spec.plants.source}), engine {table.engine}, "
                  f"{len(spec.seeds)} noise seed(s), noise sd {spec.noise_sd:g} rad/s, "
                  f"start {100 * spec.start_errors[0]:+.0f} %, {periods} periods")
     path.parent.mkdir(parents=True, exist_ok=True)

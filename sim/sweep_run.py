@@ -12,11 +12,16 @@ tests/test_sweep_dask.py check it.
 - ``scheduler=ADDRESS``: an existing Dask scheduler (``tcp://host:8786``);
   its workers need legswing installed.
 
+The SIH engine ("sih": each run a trial on the twin's stack) lives on the
+host side (legswing.host.twin.sweep_sih.run_block_sih); its caller hands
+that function in as ``block_runner``, and it runs on the same executors.
+
 Dask is the optional extra ``pip install 'legswing[dask]'``.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import as_completed
@@ -28,7 +33,10 @@ from legswing.sim.sweep_engines import ENGINES, run_block
 from legswing.sim.sweep_grid import SweepSpec, SweepTable, concat_tables
 
 # Plants per block, by each engine's cost a plant (docs/lab/2026-12-21-code-comment-figures.md).
-DEFAULT_BLOCK = {"native": 200, "scipy": 1}
+# sih: a plant's runs take seconds; one plant a block, so the bar moves per plant.
+DEFAULT_BLOCK = {"native": 200, "scipy": 1, "sih": 1}
+SIH_ENGINE = "sih"
+BlockRunner = Callable[[SweepSpec], SweepTable]
 
 
 class DaskMissing(RuntimeError):
@@ -48,10 +56,21 @@ def run_sweep_spec(
     scheduler: str | None = None,
     progress: bool = False,
     block_plants: int | None = None,
+    block_runner: BlockRunner | None = None,
 ) -> SweepTable:
-    """Run every block of ``spec`` and return the whole table, plant-ordered."""
-    if engine not in ENGINES:
-        raise ValueError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
+    """Run every block of ``spec`` and return the whole table, plant-ordered.
+
+    ``engine`` "sih" needs ``block_runner`` (a picklable top-level function).
+    """
+    if engine == SIH_ENGINE:
+        if block_runner is None:
+            raise ValueError("the sih engine runs legswing.host.twin.sweep_sih.run_block_sih: "
+                             "pass it as block_runner")
+        run: BlockRunner = block_runner
+    elif engine in ENGINES:
+        run = functools.partial(run_block, engine=engine)
+    else:
+        raise ValueError(f"unknown engine {engine!r}; choose from {', '.join((*ENGINES, SIH_ENGINE))}")
     size = block_plants or DEFAULT_BLOCK[engine]
     ranges = blocks(len(spec.plants), size)
     n_workers = (os.cpu_count() or 1) if workers is None else workers
@@ -64,22 +83,24 @@ def run_sweep_spec(
             bar.update(hi - lo)
 
         if scheduler is not None:
-            _run_dask(spec, engine, ranges, scheduler, n_workers, done)
+            _run_dask(spec, run, ranges, scheduler, n_workers, done)
         elif n_workers <= 1 or len(ranges) == 1:
             for index, (lo, hi) in enumerate(ranges):
-                done(index, run_block(spec.block(lo, hi), engine))
+                done(index, run(spec.block(lo, hi)))
         else:
             with process_pool(min(n_workers, len(ranges))) as pool:
-                futures = {pool.submit(run_block, spec.block(lo, hi), engine): i
+                futures = {pool.submit(run, spec.block(lo, hi)): i
                            for i, (lo, hi) in enumerate(ranges)}
                 for fut in as_completed(futures):
                     done(futures[fut], fut.result())
     finally:
         bar.close()
-    return concat_tables(spec, [parts[i] for i in range(len(ranges))])
+    table = concat_tables(spec, [parts[i] for i in range(len(ranges))])
+    table.engine = engine
+    return table
 
 
-def _run_dask(spec: SweepSpec, engine: str, ranges: list[tuple[int, int]], scheduler: str,
+def _run_dask(spec: SweepSpec, run: BlockRunner, ranges: list[tuple[int, int]], scheduler: str,
               n_workers: int, done: Callable[[int, SweepTable], None]) -> None:
     try:
         from distributed import as_completed as dask_completed
@@ -88,7 +109,7 @@ def _run_dask(spec: SweepSpec, engine: str, ranges: list[tuple[int, int]], sched
             "--scheduler needs Dask: pip install 'legswing[dask]'"
         ) from None
     with _dask_client(scheduler, n_workers) as client:
-        futures = [client.submit(run_block, spec.block(lo, hi), engine, pure=False)
+        futures = [client.submit(run, spec.block(lo, hi), pure=False)
                    for lo, hi in ranges]
         index = {f.key: i for i, f in enumerate(futures)}
         for fut in dask_completed(futures):

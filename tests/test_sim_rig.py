@@ -247,7 +247,9 @@ def test_fitted_plant_mistakes_are_one_line(tmp_path: Path, capsys: pytest.Captu
         entry["unit"] = entry["unit"].replace("N*m", "V")
     other_unit.write_text(json.dumps(doc))
     assert "not N*m" in _one_line_exit_2(["sim", "rig", "--plant", str(other_unit), *out], capsys)
-    assert "coulomb" in _one_line_exit_2(["sim", "sweep", "--plant", coulomb, *out], capsys)
+    # the event-level engine asked for a plant it cannot simulate (the default is the SIH stack)
+    assert "coulomb" in _one_line_exit_2(["sim", "sweep", "--plant", coulomb, "--engine", "native", *out],
+                                         capsys)
     assert "--bounds box" in _one_line_exit_2(
         ["sim", "sweep", "--plant", str(_plant_file(tmp_path)), "--bounds", "box", *out], capsys)
     assert "--springs and --plant" in _one_line_exit_2(

@@ -61,9 +61,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     sw.add_argument("--plant", type=Path, metavar="PLANT.json",
                     help="draw the plants from this fit's uncertainty instead of the paper's box "
                          f"(--monte-carlo of them, default {DEFAULT_DRAWS}; seed --mc-seed)")
-    sw.add_argument("--engine", choices=("native", "scipy"), default="native",
-                    help="native C++ engine (default) or the SciPy reference loop; "
-                         "--bounds box/box-c are computed on the same engine")
+    sw.add_argument("--engine", choices=("native", "scipy", "sih"), default=None,
+                    help="native C++ engine (default), the SciPy reference loop, or sih: every run "
+                         "a trial on the twin's SIH stack (the default for --plant fits with Coulomb "
+                         "friction, an angle offset or a torque delay); --bounds box/box-c are "
+                         "computed on the same event-level engine")
     sw.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     sw.add_argument("--scheduler", metavar="ADDRESS",
                     help="run on a Dask scheduler (tcp://HOST:PORT), or 'local' for a loopback "
@@ -274,12 +276,16 @@ def _sweep(args: argparse.Namespace) -> int:
         raise UserError(f"--bounds {args.bounds} measures the paper's box, not the fitted plant's "
                         "draws: use --bounds params with --plant")
     if args.bounds in ("box", "box-c"):
-        box = box_bounds(params, energy_mass=args.energy_mass, engine=args.engine)
+        if args.engine == "sih":
+            raise UserError(f"--bounds {args.bounds} measures the box at event level: "
+                            "use --engine native or scipy with it")
+        box = box_bounds(params, energy_mass=args.energy_mass, engine=args.engine or "native")
         params = with_bounds(params, box, offsets=args.bounds == "box-c")
     if args.plant is not None:
         plants = _fitted_draws(args.plant, args.monte_carlo or DEFAULT_DRAWS, args.mc_seed)
     else:
         plants = box_draws(args.monte_carlo, args.mc_seed) if args.monte_carlo else box_grid(args.grid)
+    engine = sweep_engine(plants, args.engine, args.plant)
     spec = SweepSpec(params, plants, laws=laws, start_errors=starts, seeds=tuple(range(args.seeds)),
                      noise_sd=args.noise, periods=args.periods, energy_mass=args.energy_mass)
     if args.format == "parquet":
@@ -289,8 +295,9 @@ def _sweep(args: argparse.Namespace) -> int:
             raise UserError("--format parquet needs pyarrow: pip install 'legswing[parquet]'") from None
     out = output_dir(args.out, "sweep")  # before the computing: a bad --out fails now
     try:
-        table = run_sweep_spec(spec, args.engine, workers=args.workers, scheduler=args.scheduler,
-                               progress=not args.no_progress, block_plants=args.block)
+        table = run_sweep_spec(spec, engine, workers=args.workers, scheduler=args.scheduler,
+                               progress=not args.no_progress, block_plants=args.block,
+                               block_runner=_sih_block_runner() if engine == "sih" else None)
         path = write_table(table, out / f"sweep.{args.format}", args.format, args.per_period)
         write_units(out, {path.name: list(table_columns(table, args.per_period))})
     except (DaskMissing, ParquetMissing) as exc:
@@ -302,12 +309,30 @@ def _sweep(args: argparse.Namespace) -> int:
         rows = [{k: (v[i].item() if hasattr(v[i], "item") else v[i]) for k, v in cols.items()}
                 for i in range(len(cols["m"]))]
         (out / "sweep.json").write_text(
-            json.dumps({"periods": args.periods, "engine": args.engine, "points": rows}, indent=1) + "\n")
+            json.dumps({"periods": args.periods, "engine": engine, "points": rows}, indent=1) + "\n")
     else:
         print(format_summary(table))
         figure = monte_carlo_figure(table, out / "monte_carlo_settle_2.png")
     print(f"wrote {path} and {figure}")
     return 0
+
+
+def sweep_engine(plants: Any, asked: str | None, plant_path: Path | None) -> str:
+    """The engine a sweep runs on: ``asked``, else native unless a plant needs the SIH stack.
+
+    UserError if an event-level engine is asked for plants it cannot simulate.
+    """
+    missing = plants.missing_terms()
+    if asked in ("native", "scipy") and missing:
+        raise UserError(f"--plant {plant_path}: the event-level sweep engines simulate I, G, c and k "
+                        f"only, and this plant has {', '.join(missing)}: use --engine sih")
+    return asked or ("sih" if missing else "native")
+
+
+def _sih_block_runner() -> Any:
+    from legswing.host.twin.sweep_sih import run_block_sih
+
+    return run_block_sih
 
 
 def _laws(args: argparse.Namespace) -> int:
@@ -325,9 +350,13 @@ def _laws(args: argparse.Namespace) -> int:
         plants = _fitted_draws(args.plant, args.draws, args.draw_seed)
         fitted = _fitted_rig_plant(args.plant)
     out = output_dir(args.out, "laws")  # a new folder: an earlier laws.md is never overwritten
-    table, figures = compare(out, args.grid, args.periods, workers=args.workers, plants=plants)
+    engine = "native" if plants is None else sweep_engine(plants, None, args.plant)
+    table, figures = compare(out, args.grid, args.periods, workers=args.workers, plants=plants,
+                             engine=engine,
+                             block_runner=_sih_block_runner() if engine == "sih" else None)
     box = "the box" if plants is None else f"{len(plants)} plants drawn from {args.plant}"
-    text = ["# Control laws compared (legswing sim laws)", "", f"## Event level, {box}", "", table, ""]
+    level = "Event level" if engine != "sih" else "Tick level (SIH stack, engine sih)"
+    text = ["# Control laws compared (legswing sim laws)", "", f"## {level}, {box}", "", table, ""]
     if not args.no_rig:
         from legswing.host.twin.rig_sim import RigSimError, run_sih_trial
         from legswing.sim.rig import RigSetup

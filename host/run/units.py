@@ -76,6 +76,10 @@ UNITS: dict[str, str] = {
     "inertia": "kg*m^2",  # plants drawn from a fit (sim/plant_draws.py)
     "gravity_moment": "N*m",
     "stiffness": "N*m/rad",
+    "coulomb": "N*m",
+    "angle_offset": "rad",
+    "torque_delay": "s",
+    "engine": "-",  # native, scipy or sih (sim/sweep_output.py ENGINE_NOTES)
     "start_error": "-",  # relative to z0
     "seed": "-",
     "law": "-",
