@@ -11,9 +11,11 @@
    covariance, widened by ``MARGIN`` of the span (and ``MIN_HALF_WIDTH`` of
    the value) on each side: the projection keeps the estimates where the
    fitted plant's uncertainty says the true plant can be.
-3. The check: the firmware core with that set swings the fitted plant
-   (:func:`legswing.sim.plant_loop.run_closed_loop`, the sensor's noise,
-   ``CHECK_SEEDS`` seeds); the set is written only if no seed faults and the
+3. The check: the twin of the fitted plant runs that set
+   (:func:`legswing.host.twin.rig_sim.run_sih_loop`: the firmware's App and
+   core, the SIH plant, IMU with the sensor's noise and drive, as ``twin
+   --plant`` runs them; ``CHECK_SEEDS`` IMU seeds, from the plant's rest
+   angle for a one-way set); the set is written only if no seed faults and the
    last ``CHECK_LAST`` swings of every seed are within ``CHECK_PCT`` of z0
    (the plant's own z at the crossing: the sensor's noise is the band's
    business in ``compare``, not the controller's).
@@ -35,11 +37,12 @@ import numpy as np
 
 from legswing.host.errors import UserError
 from legswing.host.params_file import write_params
+from legswing.host.twin.options import rest_angle
+from legswing.host.twin.rig_sim import RigSimError, run_sih_loop
 from legswing.sim.imu import ImuConfig
 from legswing.sim.law_preset import LawPreset, resolve_auto, twin_preset
 from legswing.sim.motor import MotorConfig
-from legswing.sim.plant_events import draw_plants, linearize, omega_of, z_of
-from legswing.sim.plant_loop import run_closed_loop
+from legswing.sim.plant_events import draw_plants, linearize, omega_of, period_s, z_of
 from legswing.sim.plant_model import PlantFileError, PlantParameters, read_plant_json
 from legswing.sim.reference.params import (
     B_MIN_MAGNITUDE,
@@ -59,6 +62,7 @@ MIN_HALF_WIDTH = 0.02  # of |value|: a well identified plant still leaves the la
 CHECK_SWINGS = 20
 CHECK_SEEDS = 3
 CHECK_LAST = 5  # swings at the end of the check that must be settled
+CHECK_PERIODS_PER_SWING = 2.0  # the check's ticks: this many small-swing periods a swing, plus 2 s
 CHECK_PCT = 5.0  # % of z0: the twin's wider settling band (host/twin/options.py SETTLE_PCT)
 PAPER_START_ERROR = 0.30  # a two-way plant starts as the paper's simulations do
 
@@ -177,10 +181,11 @@ def tune(plant_path: Path, base: Params | None = None, variant: str = "1Mo-1Me-1
     return result
 
 
-def initial_state(p: Params) -> tuple[float, float]:
-    """At rest for a one-way drive (the rig's start); else +30 % of z0 at the bottom (the paper's)."""
+def initial_state(p: Params, plant: PlantParameters) -> tuple[float, float]:
+    """At rest for a one-way drive (the rig's start, where the plant hangs: the twin's);
+    else +30 % of z0 at the bottom (the paper's)."""
     if p.u_min >= 0.0:
-        return (0.0, 0.0)
+        return (rest_angle(plant), 0.0)
     z = p.z0 * (1.0 + PAPER_START_ERROR) if p.perf == Perf.ENERGY else p.z0 * math.sqrt(
         1.0 + PAPER_START_ERROR)
     return (0.0, float(omega_of(p, 1, np.array(z))))
@@ -193,12 +198,17 @@ def check_on_twin(result: TuneResult, plant: PlantParameters, eps: float, theta_
     result.check.append(f"check on the fitted plant's twin: {swings} swings from "
                         f"{'rest' if p.u_min >= 0.0 else '+30 % of z0'}, sensor noise "
                         f"{theta_sd:.3g} rad and {omega_sd:.3g} rad/s per sample")
+    ticks = CHECK_PERIODS_PER_SWING * swings * period_s(plant) * 1000.0 + 2000.0
     for seed in range(CHECK_SEEDS):
         imu = ImuConfig(theta_noise_sd=theta_sd, omega_noise_sd=omega_sd, seed=seed)
-        run = run_closed_loop(p, plant, initial_state(p), swings, imu=imu, eps=eps)
-        rising = [d for _, d in run.decisions if d["event"] == 1]
+        try:
+            run = run_sih_loop(p, plant, initial_state(p, plant), imu, int(ticks), eps, "tune check")
+        except RigSimError as exc:
+            raise TuneRefused(f"not written: the twin of the fitted plant refused the set: {exc}") from None
+        rising = [state for (_, d), state in zip(run.decisions, run.true_states) if d.event == 1]
+        rising = rising[:swings]
         # the plant's own z at each crossing (its true speed), not the noisy measurement
-        z_true = [float(z_of(p, 1, np.array(d["omega_true"]))) for d in rising]
+        z_true = [float(z_of(p, 1, np.array(omega))) for _, omega in rising]
         errors = [100.0 * (z - p.z0) / p.z0 for z in z_true]
         tail = errors[-CHECK_LAST:]
         worst = max((abs(e) for e in tail), default=math.inf)

@@ -22,8 +22,10 @@ from legswing.host.twin.options import TwinError, TwinOptions, build_setup
 from legswing.host.twin.sih_setup import pack_setup
 from legswing.host.wire import codec as P
 from legswing.host.wire.bulk import BulkFrameDecoder
+from legswing.sim.imu import ImuConfig
 from legswing.sim.motor import MotorConfig
 from legswing.sim.plant_model import PlantParameters
+from legswing.sim.reference.autogen.codes import Mode
 from legswing.sim.reference.params import Params, params_from_values
 from legswing.sim.rig import RigSetup, RigTrial, rig_plant, trial_from_events, trial_params
 
@@ -68,12 +70,16 @@ def frame_last_tick(t_us: int) -> int:
 
 
 def drive_sih(block: bytes, params: Params, ticks: int, start_tick: int = START_TICK,
-              build_flags: str = "sim rig") -> SihTrialRun:
+              build_flags: str = "sim rig",
+              true_states: list[tuple[float, float]] | None = None) -> SihTrialRun:
     """Boot the SIH firmware from ``block``, set ``params``, Start at ``start_tick``, run ``ticks``.
 
     The host frames go one per tick, as the twin's lockstep sends them:
     GetAllParams at tick 0, then the changes (param_plan's order), and the
     Start alone at ``start_tick``. RigSimError if a reply refuses.
+    ``true_states``, if given, gets the plant's (theta, omega) before each
+    tick from the Start's on (what the IMU samples on that tick; the noise
+    the core sees is not in it).
     """
     from legswing import _native  # type: ignore[attr-defined]  # compiled extension
 
@@ -108,10 +114,19 @@ def drive_sih(block: bytes, params: Params, ticks: int, start_tick: int = START_
     idle = [fw.tick(b"") for _ in range(start_tick - 1 - len(changes))]
     messages.extend(decoder.feed(b"".join(bytes(x) for x in idle)))
     before_start = len(messages)
+    if true_states is not None:
+        true_states.append(_plant_state(fw))
     reply = command(P.Start())
     if not isinstance(reply, P.Ack) or reply.status != P.CommandStatus.OK:
         raise RigSimError(f"the firmware refused Start: {reply}")
-    tx = b"".join([bytes(fw.tick(b"")) for _ in range(ticks - 1)])  # the Start's tick is the first
+    if true_states is None:
+        tx = b"".join([bytes(fw.tick(b"")) for _ in range(ticks - 1)])  # the Start's tick is the first
+    else:
+        chunks = []
+        for _ in range(ticks - 1):
+            true_states.append(_plant_state(fw))
+            chunks.append(bytes(fw.tick(b"")))
+        tx = b"".join(chunks)
     messages.extend(decoder.feed(tx))
     decisions = []
     for msg in messages[before_start:]:
@@ -122,6 +137,52 @@ def drive_sih(block: bytes, params: Params, ticks: int, start_tick: int = START_
                 if tick >= start_tick:
                     decisions.append((tick, d))
     return SihTrialRun(start_tick, messages, decisions)
+
+
+def _plant_state(fw: object) -> tuple[float, float]:
+    state = fw.state()  # type: ignore[attr-defined]  # legswing._native.SihFirmware
+    return float(state["theta"]), float(state["omega"])
+
+
+@dataclass
+class SihLoop:
+    """A closed loop on the SIH stack: the core's decisions and the plant's truth at each."""
+
+    decisions: list[tuple[int, P.Decision]]  # (ticks since the Start, decision)
+    true_states: list[tuple[float, float]]  # (theta, omega) of the plant on each decision's tick
+    faulted: bool  # the core left RUNNING (the motor at zero torque)
+    errors: int  # the core's error bits in the last telemetry
+
+
+def twin_drive(params: Params) -> tuple[dict[str, float], bool, float]:
+    """The drive a set runs on in the twin: the rig's (7:1, 0.3 N*m, one-way cable) for a
+    one-way set, else one that delivers exactly the set's two-way range (gear 1).
+    (firmware config, one way, motor limit N*m)"""
+    if params.u_min >= 0.0:
+        motor = MotorConfig()
+        return drive_config(motor), True, motor.motor_torque_limit
+    limit = max(abs(params.u_min), abs(params.u_max))
+    return {"gear_ratio": 1.0, "motor_min": params.u_min, "motor_max": params.u_max}, False, limit
+
+
+def run_sih_loop(params: Params, plant: PlantParameters, initial: tuple[float, float], imu: ImuConfig,
+                 ticks: int, eps: float, build_flags: str = "closed loop") -> SihLoop:
+    """The firmware with ``params`` swinging ``plant`` from ``initial`` for ``ticks`` on the SIH
+    stack (its IMU seeded by ``imu.seed``, the drive of :func:`twin_drive`)."""
+    config, one_way, limit = twin_drive(params)
+    try:
+        block = pack_setup(plant, initial, imu, config, one_way, coulomb_smoothing=eps,
+                           motor_limit=limit)
+    except ValueError as exc:  # a torque delay beyond the simulated drive's
+        raise RigSimError(str(exc)) from None
+    states: list[tuple[float, float]] = []
+    run = drive_sih(block, params, ticks, build_flags=build_flags, true_states=states)
+    decisions = [(tick - run.start_tick, d) for tick, d in run.decisions]
+    telemetry = run.telemetry()
+    last = telemetry[-1] if telemetry else None
+    faulted = last is not None and last.mode != Mode.RUNNING
+    return SihLoop(decisions, [states[t] for t, _ in decisions], faulted,
+                   int(last.errors) if last is not None else 0)
 
 
 def fitted_plant(path: str) -> tuple[PlantParameters, tuple[float, float], float]:
