@@ -1,7 +1,7 @@
-"""``legswing tune`` and its parts: the fitted plant's twin, its linearisation, the tuned set.
+"""``legswing tune`` and its parts: the fitted plant's linearisation, the tuned set.
 
-Expected values name their source: the plant stepper against the fit's own
-simulation (sim/plant_model.simulate: the same C++ RK4 step, exact); the
+Expected values name their source (the check's twin, the SIH stack, is
+tests/test_tune_twin.py's and tests/test_one_plant.py's): the
 fitted-plant linearisation against sim/linearize.py's native engine on a
 plain pendulum (an order-18 Taylor integrator, a different method: agreement
 to its step's error).
@@ -23,13 +23,11 @@ from legswing.sim.linearize import linearize_model
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum
 from legswing.sim.plant_events import draw_plants, linearize
-from legswing.sim.plant_loop import PlantStepper
 from legswing.sim.plant_model import (
     PARAMETER_NAMES,
     PlantParameters,
     plant_document,
     read_plant_json,
-    simulate,
     write_plant_json,
 )
 from legswing.sim.reference.params import validate
@@ -50,17 +48,6 @@ def plant_json(tmp_path: Path, p: PlantParameters, rel_sd: float = 0.005,
     path = tmp_path / name
     write_plant_json(path, plant_document(values, sds, 0.05, extra={"correlations": corr}))
     return path
-
-
-def test_the_plant_stepper_is_the_fits_simulation() -> None:
-    rng = np.random.default_rng(1)
-    u = np.repeat(rng.uniform(0.0, 1.5, 40), 25)  # 1 s of 25 ms steps
-    u[:25] = 0.0  # before the record both hold its first torque: the stepper starts from 0
-    th, om = simulate(RIG, 0.4, -0.5, u, 1e-3)
-    stepper = PlantStepper(RIG, 0.4, -0.5)
-    for k, torque in enumerate(u):
-        stepper.step(float(torque))
-        assert (stepper.theta, stepper.omega) == (th[k + 1], om[k + 1])  # the one C++ plant, exact
 
 
 def test_the_fitted_plant_linearisation_is_the_papers_on_a_plain_pendulum() -> None:

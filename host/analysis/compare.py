@@ -11,11 +11,12 @@ what the run measured:
   at the run's own fresh ticks, after seeing the measured stream for
   ``WARM_S`` (its filters carry the same history). Error: z measured - z
   predicted.
-- **closed loop** (plant and controller): the firmware core with the
-  parameters in force at the trial's Start swings the plant from the
-  measured state at the Start (:func:`legswing.sim.plant_loop.run_closed_loop`,
-  a noise-free sensor at the run's rate); per swing z, pulse torque and
-  estimates against the run's.
+- **closed loop** (plant and controller): the twin of the fitted plant
+  (:func:`legswing.host.twin.rig_sim.run_sih_loop`: the firmware's App and
+  core with the parameters in force at the trial's Start, the SIH plant,
+  drive and IMU, a noise-free sensor at the run's rate) swings it from the
+  measured state at the Start; per swing z, pulse torque and estimates
+  against the run's.
 
 The run's own measurement noise, per decision: the IMU's noise is estimated
 from the run (:func:`sensor_noise`: third differences of the fresh samples,
@@ -50,9 +51,10 @@ from legswing.host.errors import UserError
 from legswing.host.run.load import LoadedRun, load_run
 from legswing.host.run.outputs import output_dir
 from legswing.host.run.swings import SwingTracker, models_of
+from legswing.host.twin.rig_sim import RigSimError, SihLoop, run_sih_loop
 from legswing.host.wire.codec import Op
 from legswing.sim.imu import ImuConfig
-from legswing.sim.plant_loop import TICK_S, LoopResult, run_closed_loop
+from legswing.sim.plant import TICK_S
 from legswing.sim.plant_model import (
     PlantFileError,
     PlantParameters,
@@ -298,16 +300,37 @@ def _measured_z(trial: _Trial, s: _Stream) -> list[float | None]:
     return zs
 
 
+# The closed loop's ticks: the trial's own length times this, plus SLACK_S (a re-run
+# whose swings come later still has them all).
+LENGTH_MARGIN = 1.25
+SLACK_S = 2.0
+# A decision's ticks.csv columns (host/run/swings.py's SwingTracker reads them by name).
+_ESTIMATES = tuple((f"{k}{m}", k, m - 1) for m in (1, 2, 3) for k in "abc")
+
+
 def _closed_loop_rows(trial: _Trial, plant: PlantParameters, eps: float,
                       imu: ImuConfig, swings: int, initial: tuple[float, float]) -> tuple[
-                          dict[float, dict[str, Any]], LoopResult]:
-    result = run_closed_loop(trial.params, plant, initial, swings, imu=imu, eps=eps)
+                          dict[float, dict[str, Any]], SihLoop]:
+    """The twin's re-run of the trial up to its ``swings``-th rising crossing, per swing."""
+    ticks = int(LENGTH_MARGIN * (trial.hi - trial.lo) + SLACK_S / TICK_S)
+    try:
+        result = run_sih_loop(trial.params, plant, initial, imu, ticks, eps, "compare")
+    except RigSimError as exc:
+        raise UserError(f"the twin of the fitted plant cannot re-run the trial: {exc}") from None
     tracker = SwingTracker(params_to_mapping(trial.params))
     tracker.command(int(Op.START), 0, 0.0, 0)
     rows = {}
-    for t_us, decision in result.decisions:
-        row = tracker.row(t_us, decision)
+    rising = 0
+    for tick, d in result.decisions:
+        if rising >= swings:
+            break
+        decision: dict[str, Any] = {
+            "event": d.event, "acted": d.acted, "adapted": d.adapted, "z": d.z,
+            "pred_error": d.pred_error, "u_cmd": d.u_cmd, "u_applied": d.u_applied,
+            **{name: getattr(d, k)[i] for name, k, i in _ESTIMATES}}
+        row = tracker.row(tick * 1000, decision)
         rows[float(row["swing"])] = row
+        rising += int(d.event == 1)
     return rows, result
 
 

@@ -154,6 +154,19 @@ class SihLoop:
     errors: int  # the core's error bits in the last telemetry
 
 
+def _last_telemetry(messages: list[P.Message]) -> P.Telemetry | None:
+    """The last telemetry frame, decoded (only it: decoding every frame costs more than the loop)."""
+    for msg in reversed(messages):
+        raw = getattr(msg, "raw", None)
+        if raw is not None:
+            decoded = P.decode_raw_frame(raw)
+            assert isinstance(decoded, P.Telemetry)
+            return decoded
+        if isinstance(msg, P.Telemetry):
+            return msg
+    return None
+
+
 def twin_drive(params: Params) -> tuple[dict[str, float], bool, float]:
     """The drive a set runs on in the twin: the rig's (7:1, 0.3 N*m, one-way cable) for a
     one-way set, else one that delivers exactly the set's two-way range (gear 1).
@@ -178,8 +191,7 @@ def run_sih_loop(params: Params, plant: PlantParameters, initial: tuple[float, f
     states: list[tuple[float, float]] = []
     run = drive_sih(block, params, ticks, build_flags=build_flags, true_states=states)
     decisions = [(tick - run.start_tick, d) for tick, d in run.decisions]
-    telemetry = run.telemetry()
-    last = telemetry[-1] if telemetry else None
+    last = _last_telemetry(run.messages)
     faulted = last is not None and last.mode != Mode.RUNNING
     return SihLoop(decisions, [states[t] for t, _ in decisions], faulted,
                    int(last.errors) if last is not None else 0)
