@@ -182,6 +182,15 @@ def grid_heatmap(table: SweepTable, path: Path, threshold: str = "settle_2") -> 
     return path
 
 
+def _edges(x: np.ndarray, bins: int) -> np.ndarray:
+    """Bin edges over x; a span around the value when every x is the same (a term the fit held)."""
+    lo, hi = float(x.min()), float(x.max())
+    if hi == lo:
+        half = 0.5 * max(abs(lo), 1e-3)
+        lo, hi = lo - half, hi + half
+    return np.linspace(lo, hi, bins + 1)
+
+
 def monte_carlo_figure(table: SweepTable, path: Path, threshold: str = "settle_2",
                        bins: int = 40) -> Path:
     """Per law: the share of runs that never settle, binned over the box,
@@ -198,8 +207,8 @@ def monte_carlo_figure(table: SweepTable, path: Path, threshold: str = "settle_2
     law = table.columns["law"]
     settle = table.columns[threshold]
     periods = table.spec.periods
-    m_edges = np.linspace(m.min(), m.max(), bins + 1)
-    c_edges = np.linspace(c.min(), c.max(), bins + 1)
+    m_edges = _edges(m, bins)
+    c_edges = _edges(c, bins)
     image = None
     for k, name in enumerate(table.law_names):
         sel = law == k
