@@ -19,6 +19,14 @@ it: the logger takes an exclusive ``flock`` on the port, and
 also publishes its relay under that pid (``pid-<pid>.sock``), so the same
 user still finds it; another account learns whose logger it is (and
 reaches its e-stop socket, :mod:`legswing.host.device.estop_socket`).
+
+A device number names a device only for a while and only in one place: a
+pty's number is reused as soon as it is free, and every devpts mount (a
+container, a second ``/dev/pts``) counts its ptys from 0, while /tmp is
+shared. A socket found by the number is therefore trusted only if the
+process serving it holds the lock of *this* port (``serves_port``); a
+logger still alive on a pty that has gone, or on another mount's pty of
+the same number, is never talked to, and a new logger takes the name over.
 """
 
 from __future__ import annotations
@@ -206,12 +214,43 @@ def connect(url: str, timeout: float = CONNECT_TIMEOUT_S) -> socket.socket | Non
     lock (the logger reopened the port under a new identity). Raises
     RelaySecurityError if a socket answers but is not this user's logger.
     """
-    conn = _connect_to(socket_path(url), timeout, url)
+    conn = _trusted(_connect_to(socket_path(url), timeout, url), url)
     if conn is None:
         holder = lock_holder(url)
         if holder is not None and holder.uid in (None, os.getuid()):
-            conn = _connect_to(pid_path(holder.pid), timeout, url)
+            conn = _trusted(_connect_to(pid_path(holder.pid), timeout, url), url)
     return conn
+
+
+def _trusted(conn: socket.socket | None, url: str) -> socket.socket | None:
+    """``conn`` if its logger holds ``url``'s lock, else None (closed)."""
+    if conn is not None and not serves_port(peer_cred(conn)[0], url):
+        conn.close()
+        return None
+    return conn
+
+
+def serves_port(pid: int, url: str) -> bool:
+    """May the relay served by ``pid`` be taken for the logger of ``url``?
+
+    For a character device only if ``pid`` holds its lock (a logger locks
+    its port before it opens its relay): the same number may be another
+    device's, a reused pty's or another devpts mount's. Any other name has
+    no lock to ask and its socket's name is its identity.
+    """
+    if not _is_char_device(url):
+        return True
+    holder = lock_holder(url)
+    return holder is not None and holder.pid == pid
+
+
+def _is_char_device(url: str) -> bool:
+    if "://" in url:
+        return False
+    try:
+        return stat.S_ISCHR(os.stat(url).st_mode)
+    except OSError:
+        return False
 
 
 def _connect_to(path: Path, timeout: float, url: str) -> socket.socket | None:
@@ -276,11 +315,12 @@ def publish_pid(path: Path) -> Path | None:
     return alias
 
 
-def unpublish(path: Path, alias: Path | None) -> None:
-    """Remove the relay socket and its pid link (if the link is still this socket's)."""
-    try:
-        if alias is not None and os.lstat(alias).st_ino == os.lstat(path).st_ino:
-            alias.unlink()
-    except OSError:
-        pass
-    path.unlink(missing_ok=True)
+def unpublish(path: Path, alias: Path | None, inode: int) -> None:
+    """Remove the relay socket ``path`` and its pid link, each only while it is
+    still the socket ``inode`` (another logger may have taken the name over)."""
+    for name in (alias, path):
+        try:
+            if name is not None and os.lstat(name).st_ino == inode:
+                name.unlink()
+        except OSError:
+            pass

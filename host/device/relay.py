@@ -78,10 +78,13 @@ class RelayServer:
             pass
         else:
             # Only this user can place anything in the private directory: a
-            # live logger of ours is busy; anything else (a socket left by a
-            # killed logger, a dangling symlink, a file) is removed.
-            if _alive(self.path):
-                raise RelayBusyError(f"another legswing log is recording {url} "
+            # live logger of ours that holds this port is busy; anything else
+            # (a socket left by a killed logger, a logger of another device of
+            # the same number: locate.serves_port, a dangling symlink, a file)
+            # is removed.
+            pid = _server_pid(self.path)
+            if pid is not None and locate.serves_port(pid, url):
+                raise RelayBusyError(f"another legswing log (pid {pid}) is recording {url} "
                                      f"(relay socket {self.path})")
             os.unlink(self.path)
         self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -91,6 +94,7 @@ class RelayServer:
         finally:
             os.umask(old_umask)
         os.chmod(self.path, 0o600)
+        self._inode = os.lstat(self.path).st_ino  # removed at close only while still ours
         self._sock.listen(LISTEN_BACKLOG)
         self._sock.setblocking(False)
         self._clients: list[RelayClient] = []
@@ -302,18 +306,19 @@ class RelayServer:
             client.close()
         self._clients = []
         self._sock.close()
-        locate.unpublish(self.path, self._pid_path)
+        locate.unpublish(self.path, self._pid_path, self._inode)
         if hasattr(self, "estops"):
             self.estops.close()
 
 
-def _alive(path: Path) -> bool:
+def _server_pid(path: Path) -> int | None:
+    """The pid of the process listening on ``path``, None if nobody listens."""
     s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
         s.connect(str(path))
-        return True
+        return locate.peer_cred(s)[0]
     except OSError:
-        return False
+        return None
     finally:
         s.close()
 
