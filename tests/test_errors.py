@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.twin_process import Twin
+
 ROOT = Path(__file__).resolve().parents[1]
 READ_ONLY = Path("/sys/legswing-readonly")  # sysfs refuses mkdir, even to root
 
@@ -135,8 +137,19 @@ def test_ctrl_c_stops_a_sweep_at_once(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_ends_a_realtime_twin_with_its_summary_and_a_right_sidecar(tmp_path: Path) -> None:
-    code, out, err, seconds = _interrupt(
-        ["twin", "--speed", "realtime", "--swings", "20", "--out", str(tmp_path)], 4.0, tmp_path)
+    # Ctrl-C once the trial runs (its first progress line), not after a fixed
+    # sleep: under load the set-up (logger, handshake, parameters) outlasted
+    # the sleep and the signal ended the set-up instead (docs/lab/2026-12-21-flakes.md).
+    twin = Twin(["--speed", "realtime", "--swings", "20", "--out", str(tmp_path)])
+    try:
+        twin.wait_for("swing 0/")
+        twin.proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        code = twin.finish(timeout=30)
+        seconds = time.monotonic() - t0
+    finally:
+        twin.kill_all()
+    out, err = twin.out.decode(), twin.err.decode()
     assert code == 130 and seconds < 2.0, (seconds, err)
     assert "Traceback" not in err and "interrupted by Ctrl-C" in out
     run = Path(out.splitlines()[0].removeprefix("run: "))

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from legswing.host.device.printable import printable
+from legswing.host.fork_signals import release_in_child, stop_signals_held
 from legswing.host.record.ready import parse_ready
 
 
@@ -67,6 +68,11 @@ def _die_with_parent() -> None:
         ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
+def _in_child() -> None:
+    release_in_child()
+    _die_with_parent()
+
+
 class LoggerProcess:
     """Starts ``legswing log`` children."""
 
@@ -85,16 +91,24 @@ class LoggerProcess:
             cmd.append("--no-host-time")
         if not opts.heartbeat:
             cmd.append("--no-heartbeat")
-        preexec = _die_with_parent if sys.platform.startswith("linux") else None
+        linux = sys.platform.startswith("linux")
+        proc: subprocess.Popen[str] | None = None
         try:
-            # its own session: a terminal's Ctrl-C reaches the parent only, which then
-            # ends the logger itself, so that the run's sidecar is closed and right
-            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                    pass_fds=(write_end,),
-                                    preexec_fn=preexec,  # noqa: PLW1509 - only a prctl, no locks
-                                    start_new_session=True)
+            # A preexec_fn runs the at-fork hooks, where a Ctrl-C would be lost:
+            # held across the fork (host/fork_signals.py), released in the child.
+            with stop_signals_held() if linux else contextlib.nullcontext():
+                # its own session: a terminal's Ctrl-C reaches the parent only, which then
+                # ends the logger itself, so that the run's sidecar is closed and right
+                proc = subprocess.Popen(
+                    cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                    pass_fds=(write_end,),
+                    preexec_fn=_in_child if linux else None,  # noqa: PLW1509 - a prctl and a mask
+                    start_new_session=True)
         except BaseException:
             os.close(read_end)
+            if proc is not None:  # Ctrl-C came during the fork: no run started yet
+                proc.kill()
+                proc.wait()
             raise
         finally:
             os.close(write_end)  # the child's copy is the only writer: its exit reads as EOF

@@ -8,6 +8,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from legswing.host.fork_signals import release_in_child, stop_signals_held
+
 
 class Plotter:
     """Fig. 7-8 drawn by a forked process, forked before the pty opens (so it
@@ -28,9 +30,12 @@ class Plotter:
         child_end, self._to_child = ctx.Pipe(duplex=False)  # (receive, send) ends
         self._child = ctx.Process(target=_plot_child, args=(child_end, send, self._to_child),
                                   daemon=True)
-        self._child.start()
-        send.close()
-        child_end.close()
+        try:
+            with stop_signals_held():  # a Ctrl-C during the fork is raised here, not lost
+                self._child.start()
+        finally:
+            send.close()
+            child_end.close()
 
     def warm(self) -> None:
         """Let the child import matplotlib now (the tick loop is over: a core is free)."""
@@ -79,6 +84,7 @@ def _plot_child(orders: Any, results: Any, parents_end: Any) -> None:
     # whole process group, and the twin's own SIGTERM handler is not for here.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    release_in_child()  # forked with them blocked (host/fork_signals.py)
     # Without the twin's copy of the sending end, the twin's death (any
     # death, kill -9 included) reads as EOF here: no orphan waits for ever.
     parents_end.close()
