@@ -94,7 +94,8 @@ def test_the_port_s_own_logger_takes_the_name_over_and_is_the_one_found(
         close_port(port)
 
 
-def test_a_socket_connected_by_name_serves_only_its_lock_holder(pts: str) -> None:
+def test_a_socket_connected_by_name_serves_only_its_lock_holder(
+        pts: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     assert locate.serves_port(os.getpid(), pts) is False  # nobody holds it
     port = open_port(pts)
     try:
@@ -103,4 +104,6 @@ def test_a_socket_connected_by_name_serves_only_its_lock_holder(pts: str) -> Non
     finally:
         close_port(port)
     assert locate.serves_port(1, "socket://localhost:1") is True  # no lock to ask
+    monkeypatch.setattr(locate, "PROC_LOCKS", tmp_path / "no-proc-locks")  # not Linux
+    assert locate.serves_port(1, pts) is True  # nothing to ask: the name is trusted, as before
 

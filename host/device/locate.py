@@ -236,9 +236,10 @@ def serves_port(pid: int, url: str) -> bool:
     For a character device only if ``pid`` holds its lock (a logger locks
     its port before it opens its relay): the same number may be another
     device's, a reused pty's or another devpts mount's. Any other name has
-    no lock to ask and its socket's name is its identity.
+    no lock to ask and its socket's name is its identity; so has every name
+    where /proc/locks cannot be read (not Linux).
     """
-    if not _is_char_device(url):
+    if not _is_char_device(url) or not os.access(PROC_LOCKS, os.R_OK):
         return True
     holder = lock_holder(url)
     return holder is not None and holder.pid == pid
