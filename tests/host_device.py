@@ -41,9 +41,9 @@ def make_device(kind: str, seed: int) -> NativeDevice:
 class PtyEnd:
     """The device side of a pty, with a stable symlink to the slave."""
 
-    def __init__(self, link: Path) -> None:
+    def __init__(self, link: Path, pair: tuple[int, int] | None = None) -> None:
         self.link = link
-        self.master, self.slave = os.openpty()
+        self.master, self.slave = pair or os.openpty()
         tty.setraw(self.slave)  # binary frames: no echo, no CR/LF translation
         os.set_blocking(self.master, False)
         tmp = link.with_name(link.name + ".new")
@@ -136,9 +136,12 @@ def main(argv: list[str] | None = None) -> int:
                                     "intact": up and intact, "bytes": len(sent)}) + "\n")
             truth.flush()
             if closing and i == args.close_at:
+                # The pty it comes back as is taken before the old one is freed, so
+                # it has another number whatever other processes open meanwhile.
+                spare = os.openpty()
                 end.close()  # the "cable" is pulled; frames keep being produced
             if closing and i == args.close_at + away:
-                end = PtyEnd(args.link)  # and comes back as a new pty
+                end = PtyEnd(args.link, spare)  # and comes back as that other pty
         time.sleep(args.linger)
         dev.receive(end.read())
     end.close()

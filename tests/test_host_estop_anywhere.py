@@ -339,43 +339,43 @@ def test_a_port_locked_by_a_process_without_relay_is_named(tmp_path: Path) -> No
 
 def test_the_new_name_after_a_replug_still_finds_the_logger(tmp_path: Path) -> None:
     """The cable is pulled and the device comes back as another pty (a new st_rdev): the
-    logger reopens it through the link; its new /dev/pts/N name finds the logger by the lock."""
+    logger reopens it through the link; its new /dev/pts/N name finds the logger by the lock.
+
+    The device takes its new pty before it frees the old one (tests/host_device.py), so the
+    new number differs whatever ptys other processes take and free meanwhile.
+    """
     writer_py = ROOT / "tests" / "host_device.py"
     link = tmp_path / "ttyLEGSWING"
     writer = subprocess.Popen([sys.executable, str(writer_py), "--link", str(link), "--truth",
                                str(tmp_path / "truth.jsonl"), "--frames", "2000",
-                               "--close-at", "100", "--closed-s", "3"],
+                               "--close-at", "100", "--closed-s", "1"],
                               cwd=ROOT, stdout=subprocess.PIPE)
-    held: list[tuple[int, int]] = []
     logger = None
     try:
         assert writer.stdout is not None and writer.stdout.readline().strip() == b"READY"
-        old = os.path.realpath(link)
+        old = os.stat(link).st_rdev
         logger = subprocess.Popen([sys.executable, "-m", "legswing", "log", "--port", str(link),
                                    "--out", str(tmp_path / "runs"), "--status-every", "100"],
                                   cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        # the port stays away 3 s: ample time to take its number before it comes back
-        _until(lambda: not link.is_symlink(), 20.0, "the port to go away")
-        # hold ptys until the old number is taken: the device must come back under another
-        while len(held) <= 64:
-            held.append(os.openpty())
-            if os.ttyname(held[-1][1]) == old:
-                break
-        _until(lambda: link.is_symlink(), 10.0, "the port to come back")
+        _until(lambda: _rdev(link) not in (None, old), 20.0, "the port back as another device")
         new = os.path.realpath(link)
-        assert new != old
         _until(lambda: _reopened(tmp_path / "runs"), 10.0, "the logger to reopen the port")
         _estop_ok(_cli("estop", "--port", new), "through the logger")
         with pytest.raises(K.CommandError, match="faulted"):
             K.start(new, timeout=2.0)
     finally:
-        for m, s in held:
-            os.close(m)
-            os.close(s)
         for p in (logger, writer):
             if p is not None and p.poll() is None:
                 p.kill()
                 p.communicate(timeout=5)
+
+
+def _rdev(link: Path) -> int | None:
+    """The device ``link`` names now (None while it is away)."""
+    try:
+        return os.stat(link).st_rdev
+    except FileNotFoundError:
+        return None
 
 
 def _reopened(runs: Path) -> bool:
