@@ -10,7 +10,8 @@ the signal stays pending and its handler runs once the fork has returned,
 in the caller's own code.
 
 Only the calling thread's mask changes: the processes that fork here (the
-twin) fork from their only thread. The child inherits the mask, through
+twin) fork from their only thread; :func:`stop_handlers_deferred` is for a
+process with other threads (the sweep's pool). The child inherits the mask, through
 ``exec`` too, and must call :func:`release_in_child`.
 """
 
@@ -18,7 +19,9 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import threading
 from collections.abc import Iterator
+from typing import Any
 
 STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 
@@ -36,3 +39,35 @@ def stop_signals_held() -> Iterator[None]:
 def release_in_child() -> None:
     """In a child forked inside :func:`stop_signals_held`: the signals unblocked again."""
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+@contextlib.contextmanager
+def stop_handlers_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM's Python handlers only note the signal inside the block; run as it ends.
+
+    For a process with other threads (the sweep's progress bar has a monitor
+    thread), where :func:`stop_signals_held` holds nothing: the kernel hands
+    the signal to a thread that does not block it, and the main thread still
+    runs the handler at its next bytecode, maybe in an at-fork hook. Signals
+    left to the kernel (SIG_DFL, SIG_IGN) run no Python code and are left as
+    they are. A child forked inside inherits the noting handler: it must set
+    its own (the pool's workers ignore SIGINT).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield  # handlers run in the main thread only: this thread's forks cannot lose one
+        return
+    came: list[int] = []
+
+    def note(signum: int, _frame: Any) -> None:
+        came.append(signum)
+
+    old = {s: h for s in STOP_SIGNALS if callable(h := signal.getsignal(s))}
+    for s in old:
+        signal.signal(s, note)
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        for signum in dict.fromkeys(came):
+            signal.raise_signal(signum)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -118,22 +119,42 @@ def test_each_command_builds_from_its_own_module_alone() -> None:
     assert done.stdout.strip() == "False"
 
 
-def _interrupt(args: list[str], after: float, cwd: Path) -> tuple[int, str, str, float]:
-    p = subprocess.Popen([sys.executable, "-m", "legswing", *args], cwd=cwd,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(after)
-    p.send_signal(signal.SIGINT)
-    t0 = time.monotonic()
-    out, err = p.communicate(timeout=30)
-    return p.returncode, out, err, time.monotonic() - t0
-
-
 def test_ctrl_c_stops_a_sweep_at_once(tmp_path: Path) -> None:
-    code, _out, err, seconds = _interrupt(
-        ["sim", "sweep", "--engine", "scipy", "--grid", "11", "--workers", "2", "--out",
-         str(tmp_path)], 4.0, tmp_path)
-    assert code == 130 and seconds < 2.0, (seconds, err)
-    assert "Traceback" not in err and err.strip().endswith("legswing sim: interrupted")
+    # Ctrl-C once the sweep has begun (its progress bar, drawn just before the
+    # pool forks its workers), not after a fixed sleep: a slow start-up would
+    # take the signal instead (docs/lab/2026-12-21-flakes.md).
+    p = subprocess.Popen([sys.executable, "-m", "legswing", "sim", "sweep", "--engine", "scipy",
+                          "--grid", "11", "--workers", "2", "--out", str(tmp_path)], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        err = _read_until(p, b"sweep:", timeout=60.0)
+        p.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        _out, rest = p.communicate(timeout=30)
+        seconds = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    text = (err + rest).decode()
+    assert p.returncode == 130 and seconds < 2.0, (p.returncode, seconds, text[-800:])
+    assert "Traceback" not in text and text.strip().endswith("legswing sim: interrupted")
+
+
+def _read_until(p: subprocess.Popen[bytes], marker: bytes, timeout: float) -> bytes:
+    """``p``'s stderr up to and with ``marker`` (AssertionError on its exit or the timeout)."""
+    assert p.stderr is not None
+    seen = b""
+    deadline = time.monotonic() + timeout
+    while marker not in seen:
+        left = deadline - time.monotonic()
+        assert left > 0, f"no {marker!r} within {timeout} s: {seen.decode()[-500:]}"
+        ready, _, _ = select.select([p.stderr], [], [], left)
+        if ready:
+            chunk = os.read(p.stderr.fileno(), 65536)
+            assert chunk, f"it exited before {marker!r}: {seen.decode()[-500:]}"
+            seen += chunk
+    return seen
 
 
 def test_ctrl_c_ends_a_realtime_twin_with_its_summary_and_a_right_sidecar(tmp_path: Path) -> None:

@@ -51,3 +51,28 @@ def test_a_ctrl_c_during_the_fork_interrupts_the_twin(forks: str, tmp_path: Path
         os.close(master)
     assert done.stdout.strip() == "interrupted", (done.stdout, done.stderr)
     assert "Exception ignored" not in done.stderr, done.stderr
+
+
+# The sweep forks its pool's workers while its progress bar's monitor thread
+# runs: a blocked mask in the main thread would not hold the signal there.
+_SWEEP_DURING_FORK = """
+import os, signal, sys
+from legswing.host.cli.main import main
+sent = []
+def ctrl_c_now():
+    if not sent:
+        sent.append(1)
+        os.kill(os.getpid(), signal.SIGINT)
+os.register_at_fork(before=ctrl_c_now)
+sys.exit(main(["sim", "sweep", "--engine", "native", "--grid", "2", "--block", "1",
+               "--workers", "2", "--out", sys.argv[1]]))
+"""
+
+
+def test_a_ctrl_c_during_the_fork_of_the_sweeps_workers_interrupts_the_sweep(
+        tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, "-c", _SWEEP_DURING_FORK, str(tmp_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 130, (done.returncode, done.stderr[-800:])
+    assert done.stderr.strip().endswith("legswing sim: interrupted"), done.stderr[-800:]
+    assert "Exception ignored" not in done.stderr and "Traceback" not in done.stderr, done.stderr
