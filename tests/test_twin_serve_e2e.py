@@ -4,7 +4,8 @@
   trial; the device's own telemetry (read from the pty afterwards) shows
   torque zero within host_timeout_s + one frame of the logger's death;
 - restart the twin: a reboot (same serial, new boot id), recorded on;
-  another account's twin on the same path: refused, exit 2, one line.
+  another account's twin on the same path: refused, exit 2, one line;
+- a logger left on a twin's /dev/pts/N refuses the next twin that gets N.
 
 Every wait polls a condition with a deadline.
 """
@@ -27,6 +28,7 @@ from pathlib import Path
 import pytest
 
 from legswing.host.device import commands as K
+from legswing.host.twin.sih_setup import twin_serial
 from legswing.host.wire import codec as P
 from tests.conftest import NOBODY
 
@@ -48,15 +50,18 @@ class Procs:
         self.all: list[subprocess.Popen[str]] = []
         self.children: list[int] = []
         self.cleanup: list[Path] = []
+        self.ports: dict[int, str] = {}  # a twin's pid -> the port it announced
 
-    def twin(self, link: Path) -> subprocess.Popen[str]:
-        p = subprocess.Popen([sys.executable, "-m", "legswing", "twin", "--serve", "--link",
-                              str(link)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, cwd=ROOT)
+    def twin(self, link: Path | None) -> subprocess.Popen[str]:
+        """``twin --serve`` (on ``link`` if given): serving once it says so, its port in ``ports``."""
+        p = subprocess.Popen([sys.executable, "-m", "legswing", "twin", "--serve",
+                              *(["--link", str(link)] if link is not None else [])],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
         self.all.append(p)
         assert p.stdout is not None
         line = p.stdout.readline()
         assert line.startswith("twin serving on"), line + (p.stderr.read() if p.stderr else "")
+        self.ports[p.pid] = line.split()[3]
         return p
 
     def logger(self, link: Path, out: Path) -> subprocess.Popen[str]:
@@ -193,7 +198,7 @@ def test_a_twin_restart_is_a_reboot_and_another_users_twin_is_refused(tmp_path: 
     log = procs.logger(link, out)
     wait_for("the logger's handshake", lambda: bool(sidecar(out).get("firmware")))
     serial = sidecar(out)["firmware"]["serial"]
-    assert serial == f"twin-uid{os.getuid()}"
+    assert serial == twin_serial(str(link))  # the link's: a restart on it is the same device
     first.terminate()
     first.wait(timeout=10)
     wait_for("the first twin gone", lambda: not link.is_symlink())
@@ -209,7 +214,44 @@ def test_a_twin_restart_is_a_reboot_and_another_users_twin_is_refused(tmp_path: 
     assert code == 2, err
     errors = [line for line in err.splitlines() if line.startswith("legswing log:")]
     assert len(errors) == 1 and "refused the device on the reopened port" in errors[0], err
-    assert f"serial 'twin-uid{os.getuid()}' -> 'twin-uid{NOBODY}'" in errors[0]
+    tag = serial.rsplit("-", 1)[1]
+    assert f"serial 'twin-uid{os.getuid()}-{tag}' -> 'twin-uid{NOBODY}-{tag}'" in errors[0]
     assert "Traceback" not in err
     car = sidecar(out)
     assert "refused" in car["ended"]["reason"] and car["firmware"]["serial"] == serial
+
+
+def test_a_logger_left_on_a_twins_pty_number_refuses_the_next_twin_there(tmp_path: Path,
+                                                                         procs: Procs) -> None:
+    """A logger started by hand on ``/dev/pts/N`` outlives its twin; the next twin gets N.
+
+    Which number a pty gets depends on every process of the machine, so the
+    path the logger was given is modelled by a link of the test's own: it
+    names the first twin's pty, then nothing (the pty is gone), then the
+    next twin's, as /dev/pts/N does when the number is reused. Neither twin
+    has a --link: each is its own device, so the logger stops, as for a
+    real board swapped on its port.
+    """
+    port, out = tmp_path / "pts-N", tmp_path / "runs"
+    first = procs.twin(None)
+    port.symlink_to(procs.ports[first.pid])
+    log = procs.logger(port, out)
+    wait_for("the logger's handshake", lambda: bool(sidecar(out).get("firmware")))
+    serial = sidecar(out)["firmware"]["serial"]
+    first.terminate()
+    first.wait(timeout=10)
+    port.unlink()
+    wait_for("the logger to see its port gone", lambda: bool(sidecar(out).get("gaps")))
+    nxt = procs.twin(None)
+    port.symlink_to(procs.ports[nxt.pid])
+    try:
+        code = log.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        raise AssertionError(f"the logger took the next twin for its own: {sidecar(out)}") from None
+    err = log.stderr.read() if log.stderr else ""
+    assert code == 2, err
+    errors = [line for line in err.splitlines() if line.startswith("legswing log:")]
+    assert len(errors) == 1 and "refused the device on the reopened port" in errors[0], err
+    assert f"serial '{serial}' -> 'twin-uid{os.getuid()}-" in errors[0], errors[0]
+    assert "Traceback" not in err
+    assert sidecar(out)["firmware"]["serial"] == serial

@@ -27,7 +27,7 @@ from legswing.host.target.build import TargetError
 from legswing.host.target.odrive_build import OdriveBuildError
 from legswing.host.twin.options import TARGETS, TwinError, TwinSetup
 from legswing.host.twin.qemu_device import QemuSihError
-from legswing.host.twin.sih_setup import SUBSTEPS, new_boot_id, pack_setup, twin_serial
+from legswing.host.twin.sih_setup import SUBSTEPS, new_boot_id, pack_setup
 from legswing.sim.imu import ImuModel
 from legswing.sim.plant import TICK_S
 
@@ -100,7 +100,7 @@ def build_flags() -> str:
 def sih_block(setup: TwinSetup) -> bytes:
     return pack_setup(setup.pendulum, setup.initial, setup.imu, setup.firmware_config,
                       setup.one_way, setup.imu_fault, setup.imu_fault_delay_ticks,
-                      serial=twin_serial(), boot_id=new_boot_id())
+                      serial=setup.serial, boot_id=new_boot_id())
 
 
 class NativeSih:
@@ -165,7 +165,7 @@ class OdriveSim:
         self.odrive = upstream_odrive()
         self.odrive.step(int(ODRIVE_LEAD_S * 1e6))
         self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
-                                   build_flags=build_flags, serial=twin_serial(),
+                                   build_flags=build_flags, serial=setup.serial,
                                    boot_id=new_boot_id(), odrive=self.odrive)
         cfg = self.fw.config()
         self.gear = float(cfg["gear_ratio"]) * float(cfg["motor_sign"])

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from legswing.host.twin.sih_setup import IMU_FAULTS
+from legswing.host.twin.sih_setup import IMU_FAULTS, twin_serial
 from legswing.sim.imu import ImuConfig
 from legswing.sim.law_preset import AUTO, TWIN_EVENT_SAMPLES, resolve_auto, twin_preset
 from legswing.sim.motor import MotorConfig
@@ -91,6 +91,8 @@ class TwinSetup:
     odrive_error: int = 0  # axis error bits the simulated ODrive reports (odrive target; for tests)
     imu_fault: str = "none"  # sih_setup.IMU_FAULTS
     imu_fault_delay_ticks: int = 0  # ticks after the release
+    # the device's serial (sih_setup.twin_serial): a new one per setup unless serve() has a link
+    serial: str = field(default_factory=twin_serial)
 
 
 

@@ -21,6 +21,7 @@ never armed: what ``legswing check`` asks a user to do by hand.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import sys
 import threading
@@ -32,6 +33,7 @@ from legswing.host.record.logger import sigterm_as_interrupt
 from legswing.host.twin.backends import make_backend
 from legswing.host.twin.device import Device, pty
 from legswing.host.twin.options import DEFAULT_LAW, TwinError, TwinOptions, TwinSetup, build_setup
+from legswing.host.twin.sih_setup import twin_serial
 from legswing.host.wire import codec as P
 
 
@@ -60,6 +62,8 @@ def serve(opts: TwinOptions, *, link: Path | None = None, stop: threading.Event 
           free_swing: bool = False, seconds: float | None = None) -> int:
     """Run until ``stop`` is set, ``seconds`` have passed or Ctrl-C; the ticks run."""
     setup = setup or build_setup(opts)
+    if link is not None:  # the link's device: a restart on it is a reboot (twin_serial)
+        setup = dataclasses.replace(setup, serial=twin_serial(str(link)))
     for line in not_applied(opts):
         print(f"legswing twin: {line}", file=sys.stderr, flush=True)
     with pty() as (master, _slave, port):

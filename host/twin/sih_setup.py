@@ -9,6 +9,7 @@ order this format mirrors).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import struct
 
@@ -33,14 +34,21 @@ RIG_APP_CONFIG: dict[str, float] = {
 }
 
 
-def twin_serial() -> str:
-    """The twin's serial number: the same at every start by this user, another user's differs.
+def twin_serial(link: str | None = None) -> str:
+    """The twin's serial number: its ``--link`` path's, or its own at each start without one.
 
-    The logger refuses a device with another serial after a reopen, so a
-    twin another account started on the same path (``--link``) is not taken
-    for this one; a restart of one's own twin is a reboot (a new boot id).
+    The logger refuses a device with another serial after a reopen. A pty's
+    number is reused by the next pty, and a logger left on ``/dev/pts/N``
+    must not take the next twin that gets N for its own: without a link each
+    start is another device (64 random bits). A link is a name the user
+    chose, as a udev link is a board's: a restart of one's own twin on it is
+    a reboot (a new boot id), another account's twin on it another device.
     """
-    return f"twin-uid{os.getuid()}"
+    if link is None:
+        tag = os.urandom(6).hex()
+    else:
+        tag = hashlib.sha256(os.path.abspath(link).encode()).hexdigest()[:12]
+    return f"twin-uid{os.getuid()}-{tag}"  # <= 31 characters: the setup block holds 32
 
 
 def new_boot_id() -> int:
