@@ -27,7 +27,7 @@ from legswing.host.target.build import TargetError
 from legswing.host.target.odrive_build import OdriveBuildError
 from legswing.host.twin.options import TARGETS, TwinError, TwinSetup
 from legswing.host.twin.qemu_device import QemuSihError
-from legswing.host.twin.sih_setup import new_boot_id, pack_setup, twin_serial
+from legswing.host.twin.sih_setup import new_boot_id, pack_setup
 
 __all__ = ["TARGETS", "Backend", "BackendFactory", "NativeSih", "OdriveSim", "QemuSihBackend",
            "make_backend", "sih_block"]
@@ -99,7 +99,7 @@ def sih_block(setup: TwinSetup) -> bytes:
     return pack_setup(setup.plant, setup.initial, setup.imu, setup.firmware_config,
                       setup.one_way, setup.imu_fault, setup.imu_fault_delay_ticks,
                       coulomb_smoothing=setup.coulomb_smoothing,
-                      serial=twin_serial(), boot_id=new_boot_id())
+                      serial=setup.serial, boot_id=new_boot_id())
 
 
 class NativeSih:
@@ -164,7 +164,7 @@ class OdriveSim:
         self.odrive = upstream_odrive(setup.odrive_setup, setup.odrive_release)
         self.odrive.step(int(ODRIVE_LEAD_S * 1e6))
         self.fw = _native.Firmware(config=setup.firmware_config, firmware_version="legswing twin",
-                                   build_flags=build_flags, serial=twin_serial(),
+                                   build_flags=build_flags, serial=setup.serial,
                                    boot_id=new_boot_id(), odrive=self.odrive)
         self.odrive_error = setup.odrive_error
         # The SIH board's plant, drive (gear, motor sign, one-way cable, motor

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from legswing.host.twin.sih_setup import IMU_FAULTS, MAX_DELAY_S
+from legswing.host.twin.sih_setup import IMU_FAULTS, MAX_DELAY_S, twin_serial
 from legswing.sim.imu import ImuConfig
 from legswing.sim.law_preset import AUTO, TWIN_EVENT_SAMPLES, resolve_auto, twin_preset
 from legswing.sim.motor import MotorConfig
@@ -103,6 +103,8 @@ class TwinSetup:
     imu_fault_delay_ticks: int = 0  # ticks after the release
     coulomb_smoothing: float = DEFAULT_COULOMB_SMOOTHING  # eps of tanh(theta'/eps) (rad/s)
     preset_plant: str = "paper"  # whose law presets and bounds (law_preset.TWIN_PRESETS)
+    # the device's serial (sih_setup.twin_serial): a new one per setup unless serve() has a link
+    serial: str = field(default_factory=twin_serial)
 
     @property
     def pendulum(self) -> Pendulum:
