@@ -9,7 +9,7 @@ terminates them and cancels what is queued before re-raising.
 The workers are forked at once, with a Ctrl-C meanwhile only noted and
 raised after the forks: one that came during a fork would otherwise run its
 handler in an at-fork hook, which prints and drops the KeyboardInterrupt
-(host/fork_signals.py).
+(sim/fork_signals.py).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 
-from legswing.host.fork_signals import stop_handlers_deferred
+from legswing.sim.fork_signals import stop_handlers_deferred
 
 
 def _ignore_sigint() -> None:

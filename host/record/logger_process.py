@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from legswing.host.device.printable import printable
-from legswing.host.fork_signals import release_in_child, stop_signals_held
+from legswing.sim.fork_signals import release_in_child, stop_signals_held
 from legswing.host.record.ready import parse_ready
 
 
@@ -95,7 +95,7 @@ class LoggerProcess:
         proc: subprocess.Popen[str] | None = None
         try:
             # A preexec_fn runs the at-fork hooks, where a Ctrl-C would be lost:
-            # held across the fork (host/fork_signals.py), released in the child.
+            # held across the fork (sim/fork_signals.py), released in the child.
             with stop_signals_held() if linux else contextlib.nullcontext():
                 # its own session: a terminal's Ctrl-C reaches the parent only, which then
                 # ends the logger itself, so that the run's sidecar is closed and right

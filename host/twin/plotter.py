@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from legswing.host.fork_signals import release_in_child, stop_signals_held
+from legswing.sim.fork_signals import release_in_child, stop_signals_held
 
 
 class Plotter:
@@ -84,7 +84,7 @@ def _plot_child(orders: Any, results: Any, parents_end: Any) -> None:
     # whole process group, and the twin's own SIGTERM handler is not for here.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    release_in_child()  # forked with them blocked (host/fork_signals.py)
+    release_in_child()  # forked with them blocked (sim/fork_signals.py)
     # Without the twin's copy of the sending end, the twin's death (any
     # death, kill -9 included) reads as EOF here: no orphan waits for ever.
     parents_end.close()
