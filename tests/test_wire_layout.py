@@ -8,6 +8,7 @@ message encodes through the one codec and that its table lists its fields.
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 import pytest
@@ -65,6 +66,6 @@ def test_the_cpp_codec_is_one_walk_over_each_structs_field_list() -> None:
     # the byte layout is in legswing/proto/fields.hpp only
     root = Path(__file__).resolve().parent.parent
     cpp = (root / "firmware/lib/legswing_proto/src/legswing/proto/autogen/messages.cpp").read_text()
-    assert "put_" not in cpp and "get_" not in cpp
+    assert re.findall(r"\b(?:put|get)_\w+\(", cpp) == []  # a call, not a field such as input_mode
     lists = cpp.count("void wire_fields(")
     assert lists == len(CLASSES) == cpp.count("return encode_fields(w, v);")
