@@ -1,13 +1,12 @@
 """`twin --serve` + `identify` + `fit` on plants nobody tuned to (issue 21, Must show).
 
-For each plant drawn from a box (added mass and viscous friction of the
-rig today; inertia, Coulomb friction and offset once the twin takes
-``--plant P.json``), and each IMU seed: the served twin of that plant on a
-pty, ``legswing identify`` against it (its run folder), ``legswing fit`` of
-that run alone; then the fitted I and G against the truth, and the time the
+For each plant drawn from a box (added mass, inertia, viscous and Coulomb
+friction, offset: a plant.json each) and each IMU seed: the served twin of
+that plant on a pty (``twin --serve --plant P.json``), ``legswing identify``
+against it (its run folder), ``legswing fit`` of that run alone; then the fitted I and G against the truth, and the time the
 fitted plant's free decay takes from 1 rad to 0.4 rad against the true
-plant's. A plant with its viscous term switched off (c = 0) must come back
-flagged: "viscous" among the terms without effect.
+plant's. The first plant with its viscous term switched off (c = 0) must
+come back flagged: "viscous" among the terms without effect.
 
     python bench/bench_identify_twin.py [--tiny] [--plants N] [--seeds S]
 
@@ -37,16 +36,31 @@ from legswing.host.twin.serve import serve
 from legswing.host.twin.twin import TwinOptions
 from legswing.sim.plant import RigConfig
 from legswing.sim.plant_fit import FitResult
-from legswing.sim.plant_model import PlantParameters, simulate
+from legswing.sim.plant_model import (
+    DEFAULT_COULOMB_SMOOTHING,
+    PARAMETER_NAMES,
+    PlantParameters,
+    plant_document,
+    simulate,
+    write_plant_json,
+)
 
 BOX_SEED = 2112  # the plants' draw: not a plant anything was tuned on
-MASS_BOX = (0.2, 0.8)  # kg added to the rig's bar
-DAMPING_BOX = (0.03, 0.09)  # N*m*s/rad
+# The box (torque in N*m at the joint): the rig's bar with an added mass, its
+# inertia off the point-mass value by a factor (where the mass sits), viscous
+# and Coulomb friction, and the sensor's zero off gravity's.
+MASS_BOX = (0.2, 0.8)  # kg added to the rig's bar (sim/plant.py RigConfig)
+INERTIA_FACTOR_BOX = (0.85, 1.15)
+VISCOUS_BOX = (0.02, 0.08)  # N*m*s/rad
+COULOMB_BOX = (0.005, 0.03)  # N*m
+OFFSET_BOX = (-0.05, 0.05)  # rad
 TARGET_IG_PCT = 2.0
 TARGET_DECAY_PCT = 5.0
 DECAY_FROM, DECAY_TO = 1.0, 0.4  # rad
 MAX_S = 30.0  # the identification trial's bound on the twin (s)
-TORQUE_SHARE = 0.4  # pulse torque / G: pumps to ident_amp in a few pulses, never over the top
+TORQUE_SHARE = 0.5  # pulse torque / G: pumps past 1.2 rad in 12 pulses, never over the top
+PULSES = 12
+AMP = 1.4  # rad: sin(theta) far enough from theta that G and a spring k come apart
 PULSE_S = 0.3  # s
 TINY_MAX_S = 6.0  # --tiny: a few pulses and the start of the decay
 
@@ -54,52 +68,62 @@ TINY_MAX_S = 6.0  # --tiny: a few pulses and the start of the decay
 @dataclasses.dataclass(frozen=True)
 class Plant:
     name: str
-    added_mass: float
-    damping: float
-
-    def truth(self) -> PlantParameters:
-        rig = RigConfig(added_mass=self.added_mass, damping=self.damping)
-        return PlantParameters(rig.inertia(), rig.gravity_moment(), rig.damping, 0.0, 0.0, 0.0,
-                               rig.stiffness())
+    truth: PlantParameters
 
     def torque(self) -> float:
         """The pulse torque a user would pick: about TORQUE_SHARE of the leg's gravity moment
         (its weight times the lever, known roughly), in 0.1 N*m steps."""
-        return round(TORQUE_SHARE * self.truth().gravity_moment, 1)
+        return round(TORQUE_SHARE * self.truth.gravity_moment, 1)
 
-    def options(self, seed: int) -> TwinOptions:
-        return TwinOptions(plant="rig", mass=self.added_mass, damping=self.damping, seed=seed)
+    def options(self, seed: int, work: Path) -> TwinOptions:
+        """The served twin of this plant (``twin --serve --plant P.json``), IMU seed ``seed``."""
+        path = work / f"{self.name}.json"
+        if not path.exists():
+            values = {n: getattr(self.truth, n) for n in PARAMETER_NAMES}
+            write_plant_json(path, plant_document(values, {n: None for n in PARAMETER_NAMES},
+                                                  DEFAULT_COULOMB_SMOOTHING))
+        return TwinOptions(plant=str(path), seed=seed)
+
+
+def _strata(rng: np.random.Generator, box: tuple[float, float], n: int) -> list[float]:
+    """One uniform draw in each of n equal strata of ``box``, in a random order."""
+    lo, hi = box
+    return [lo + (hi - lo) * (float(k) + rng.uniform()) / n for k in rng.permutation(n)]
 
 
 def box_plants(n: int) -> list[Plant]:
-    """``n`` plants across the box: one in each of n mass strata, damping strata shuffled."""
+    """``n`` plants across the box: every parameter stratified (a Latin hypercube)."""
     rng = np.random.default_rng(BOX_SEED)
-    order = rng.permutation(n)
+    mass, factor, visc, coul, off = (_strata(rng, b, n) for b in (
+        MASS_BOX, INERTIA_FACTOR_BOX, VISCOUS_BOX, COULOMB_BOX, OFFSET_BOX))
     out = []
     for k in range(n):
-        m = MASS_BOX[0] + (MASS_BOX[1] - MASS_BOX[0]) * (k + rng.uniform()) / n
-        c = DAMPING_BOX[0] + (DAMPING_BOX[1] - DAMPING_BOX[0]) * (order[k] + rng.uniform()) / n
-        out.append(Plant(f"box{k}", round(float(m), 3), round(float(c), 4)))
+        rig = RigConfig(added_mass=mass[k])
+        truth = PlantParameters(round(rig.inertia() * factor[k], 5), round(rig.gravity_moment(), 4),
+                                round(visc[k], 4), round(coul[k], 4), round(off[k], 4))
+        out.append(Plant(f"box{k}", truth))
     return out
 
 
 def decay_time(p: PlantParameters, dt: float = 2e-3, chunk_s: float = 20.0,
                seconds: float = 2000.0) -> float:
-    """Free decay from rest at DECAY_FROM: when the turning-point envelope reaches DECAY_TO (s).
+    """Free decay released DECAY_FROM from where the plant hangs: when the turning-point
+    envelope reaches DECAY_TO (s).
 
     RK4 at 2 ms (the slowest plant's period is about 1.3 s), chunk by chunk until the
     envelope is below DECAY_TO; log-amplitude interpolated between successive turning
     points; inf if it never gets there within ``seconds``.
     """
     free = dataclasses.replace(p, torque_delay=0.0)
-    th0, om0, t0 = DECAY_FROM, 0.0, 0.0
+    rest = p.angle_offset  # the amplitude is about where it hangs (k = 0 here)
+    th0, om0, t0 = rest + DECAY_FROM, 0.0, 0.0
     times, amps = [0.0], [DECAY_FROM]
     n = int(chunk_s / dt)
     while t0 < seconds:
         th, om = simulate(free, th0, om0, np.zeros(n), dt)
         turn = np.flatnonzero((om[:-1] > 0.0) != (om[1:] > 0.0)) + 1
         times += list(t0 + turn * dt)
-        amps += list(np.abs(th[turn]))
+        amps += list(np.abs(th[turn] - rest))
         below = [k for k, a in enumerate(amps) if a < DECAY_TO]
         if below:
             k = below[0]
@@ -129,8 +153,9 @@ def one_run(plant: Plant, seed: int, work: Path, max_s: float) -> tuple[FitResul
     link = work / f"tty-{plant.name}-{seed}"
     out = work / f"{plant.name}-{seed}"
     out.mkdir()
-    with served(link, plant.options(seed)):
-        opts = IdentifyOptions(torque=plant.torque(), pulse_s=PULSE_S, max_s=max_s)
+    with served(link, plant.options(seed, work)):
+        opts = IdentifyOptions(torque=plant.torque(), pulse_s=PULSE_S, pulses=PULSES, amp=AMP,
+                               max_s=max_s)
         result = run_identify(str(link), out, opts, say=lambda _s: None)
     folder, fit = run_fit([result.run_dir], out / "fit")
     return fit, folder
@@ -151,10 +176,11 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="legswing-identify-") as tmp:
         work = Path(tmp)
         for plant in plants:
-            true = plant.truth()
+            true = plant.truth
             t_true = decay_time(true)
-            print(f"{plant.name}_truth: I {true.inertia:.5g}, G {true.gravity_moment:.5g}, "
-                  f"c {true.viscous:.4g}, decay {t_true:.3f} s")
+            print(f"{plant.name}_decay_time: {t_true:.3f} s  (I {true.inertia:.5g}, "
+                  f"G {true.gravity_moment:.5g}, c {true.viscous:.4g}, tau_c {true.coulomb:.4g}, "
+                  f"theta0 {true.angle_offset:+.4f}; pulses {plant.torque():g} N*m)")
             for seed in seeds:
                 fit, _ = one_run(plant, seed, work, max_s)
                 got = fit.parameters
@@ -171,8 +197,8 @@ def main() -> int:
                 worst["decay"] = max(worst["decay"], abs(e_t))
                 ok = ok and abs(e_i) <= TARGET_IG_PCT and abs(e_g) <= TARGET_IG_PCT \
                     and abs(e_t) <= TARGET_DECAY_PCT
-        # a term switched off: no viscous friction at all
-        off = Plant("no_viscous", plants[0].added_mass, 0.0)
+        # a term switched off: the first plant without its viscous friction
+        off = Plant("no_viscous", dataclasses.replace(plants[0].truth, viscous=0.0))
         fit, _ = one_run(off, 0, work, min(max_s, 20.0))
         flagged = "viscous" in fit.terms_without_effect
         print(f"no_viscous_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")

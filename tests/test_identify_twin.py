@@ -1,6 +1,6 @@
 """`legswing identify` against `legswing twin --serve`, then `legswing fit` of its run.
 
-One rig plant (damped, so its free decay is short): the command prints
+One plant.json (`twin --serve --plant P.json`; damped, so its free decay is short): the command prints
 every step, the trial ends by itself, and the fit of the run folder, as it
 is, gives the twin's I and G back within 2 % (issue 21, Must show; the box
 of plants and seeds is bench/bench_identify_twin.py). Ctrl-C mid-trial
@@ -21,41 +21,46 @@ import pytest
 from legswing.host.analysis.fit import run_fit
 from legswing.host.cli.main import main
 from legswing.host.twin.twin import TwinOptions
-from legswing.sim.plant import RigConfig
 from legswing.sim.reference.errors import ErrorBit
+from tests.plant_files import write_plant
 from tests.served_twin import served_twin
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANT = RigConfig(added_mass=0.4, damping=0.2)  # decays from 1 rad to 0.3 rad in about 5 s
-TWIN = TwinOptions(plant="rig", mass=PLANT.added_mass, damping=PLANT.damping, seed=3)
-ARGS = ["--torque", "1.3", "--pulse-s", "0.3", "--pulses", "6", "--amp", "1.0",
-        "--end-amp", "0.3", "--max-s", "15"]
+# Every term but the delay and the springs, damped so that the decay is short.
+PLANT = {"inertia": 0.15, "gravity_moment": 2.5, "viscous": 0.08, "coulomb": 0.02,
+         "angle_offset": 0.03, "torque_delay": 0.0, "stiffness": 0.0}
+ARGS = ["--torque", "1.25", "--pulse-s", "0.3", "--pulses", "12", "--amp", "1.3",
+        "--end-amp", "0.6", "--max-s", "20"]
+
+
+def twin(tmp_path: Path) -> TwinOptions:
+    return TwinOptions(plant=str(write_plant(tmp_path / "plant.json", **PLANT)), seed=3)
 
 
 def test_identify_then_fit_gives_the_twins_plant_back(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
     link = tmp_path / "tty"
-    with served_twin(link, TWIN):
+    with served_twin(link, twin(tmp_path)):
         rc = main(["identify", "--port", str(link), "--out", str(tmp_path), *ARGS])
     out = capsys.readouterr().out
     assert rc == 0, out
     lines = out.splitlines()
-    assert any(line.startswith("pulse 1 of 6: 1.3 N*m from rest") for line in lines), out
-    assert any(line.startswith("pulse 6 of 6: 1.3 N*m at t = ") for line in lines), out
+    assert any(line.startswith("pulse 1 of 12: 1.25 N*m from rest") for line in lines), out
+    assert any(line.startswith("pulse 12 of 12: 1.25 N*m at t = ") for line in lines), out
     assert any(line.startswith("free decay: amplitude ") for line in lines), out
     assert any(line.startswith("the trial ended by itself (torque off)") for line in lines), out
     run = Path(next(line for line in lines if line.startswith("run: "))[5:])
     assert json.loads((run / "run.json").read_text())["params"]["ident"] == 1
     _, fit = run_fit([run], tmp_path / "fit")
     got = fit.parameters
-    assert abs(got.inertia / PLANT.inertia() - 1.0) < 0.02, got
-    assert abs(got.gravity_moment / PLANT.gravity_moment() - 1.0) < 0.02, got
+    assert abs(got.inertia / PLANT["inertia"] - 1.0) < 0.02, got
+    assert abs(got.gravity_moment / PLANT["gravity_moment"] - 1.0) < 0.02, got
     assert "inertia" not in fit.not_identified
 
 
 def test_ctrl_c_sends_an_estop_and_closes_the_run(tmp_path: Path) -> None:
     link = tmp_path / "tty"
-    with served_twin(link, TWIN):
+    with served_twin(link, twin(tmp_path)):
         proc = subprocess.Popen([sys.executable, "-m", "legswing", "identify", "--port", str(link),
                                  "--out", str(tmp_path), *ARGS], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, cwd=ROOT)
@@ -63,7 +68,7 @@ def test_ctrl_c_sends_an_estop_and_closes_the_run(tmp_path: Path) -> None:
         seen = []
         for line in proc.stdout:  # ends when the process closes its stdout
             seen.append(line)
-            if line.startswith("pulse 2 of 6"):
+            if line.startswith("pulse 2 of 12"):
                 proc.send_signal(signal.SIGINT)
                 break
         out, err = proc.communicate(timeout=30)

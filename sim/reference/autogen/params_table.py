@@ -730,7 +730,7 @@ PARAM_TABLE: tuple[ParamInfo, ...] = (
         (('ident', (1,)),),
     ),
     ParamInfo(
-        'ident_pulses', 'U8', 8.0, '-',
+        'ident_pulses', 'U8', 12.0, '-',
         'pulses in the trial: the first from rest at the Start, the others near turning points',
         1.0, 32.0, 'identification',
         'the identification trial (ident.cpp)',
@@ -854,7 +854,7 @@ class Params:
     ident: int = 0  # 1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller
     ident_torque: float = 1.0  # joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits) (N*m)
     ident_pulse_s: float = 0.25  # length of every identification pulse (s)
-    ident_pulses: int = 8  # pulses in the trial: the first from rest at the Start, the others near turning points
+    ident_pulses: int = 12  # pulses in the trial: the first from rest at the Start, the others near turning points
     ident_omega: float = 0.6  # a later pulse fires when omega, negative, is slower than this near a turning point (rad/s)
     ident_amp: float = 1.2  # amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one) (rad)
     ident_end_amp: float = 0.3  # after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety) (rad)

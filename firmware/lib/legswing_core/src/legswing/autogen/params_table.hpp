@@ -81,7 +81,7 @@
   X(ident, U8, 0, 0, 1, "-", "1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller") \
   X(ident_torque, D, 1.0, 0.01, 100.0, "N*m", "joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits)") \
   X(ident_pulse_s, D, 0.25, 0.01, 2.0, "s", "length of every identification pulse") \
-  X(ident_pulses, U8, 8, 1, 32, "-", "pulses in the trial: the first from rest at the Start, the others near turning points") \
+  X(ident_pulses, U8, 12, 1, 32, "-", "pulses in the trial: the first from rest at the Start, the others near turning points") \
   X(ident_omega, D, 0.6, 0.05, 10.0, "rad/s", "a later pulse fires when omega, negative, is slower than this near a turning point") \
   X(ident_amp, D, 1.2, 0.05, 3.0, "rad", "amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one)") \
   X(ident_end_amp, D, 0.3, 0.0, 3.0, "rad", "after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety)") \
