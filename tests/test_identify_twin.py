@@ -16,9 +16,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from legswing.host.analysis.fit import run_fit
+from legswing.host.analysis.fit import read_recording, run_fit
 from legswing.host.cli.main import main
 from legswing.host.twin.twin import TwinOptions
 from legswing.sim.reference.errors import ErrorBit
@@ -51,6 +52,10 @@ def test_identify_then_fit_gives_the_twins_plant_back(tmp_path: Path,
     assert any(line.startswith("the trial ended by itself (torque off)") for line in lines), out
     run = Path(next(line for line in lines if line.startswith("run: "))[5:])
     assert json.loads((run / "run.json").read_text())["params"]["ident"] == 1
+    # every pulse held for ident_pulse_s exactly (its end is reported up to 4 ticks late)
+    torque = read_recording(run).torque
+    edges = np.diff((torque > 0.0).astype(int))
+    assert set(np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)) == {300}
     _, fit = run_fit([run], tmp_path / "fit")
     got = fit.parameters
     assert abs(got.inertia / PLANT["inertia"] - 1.0) < 0.02, got
