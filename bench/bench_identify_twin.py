@@ -57,10 +57,13 @@ OFFSET_BOX = (-0.05, 0.05)  # rad
 TARGET_IG_PCT = 2.0
 TARGET_DECAY_PCT = 5.0
 DECAY_FROM, DECAY_TO = 1.0, 0.4  # rad
-MAX_S = 30.0  # the identification trial's bound on the twin (s)
+MAX_S = 40.0  # the identification trial's bound on the twin (s)
 TORQUE_SHARE = 0.5  # pulse torque / G: pumps past 1.2 rad in 12 pulses, never over the top
 PULSES = 12
 AMP = 1.4  # rad: sin(theta) far enough from theta that G and a spring k come apart
+# rad: down to where Coulomb friction (a linear decay) shows beside the viscous
+# (exponential); at 0.3 rad the fit dropped a 0.02 N*m tau_c and the decay came out +3..+4.5 %
+END_AMP = 0.15
 PULSE_S = 0.3  # s
 TINY_MAX_S = 6.0  # --tiny: a few pulses and the start of the decay
 
@@ -155,7 +158,7 @@ def one_run(plant: Plant, seed: int, work: Path, max_s: float) -> tuple[FitResul
     out.mkdir()
     with served(link, plant.options(seed, work)):
         opts = IdentifyOptions(torque=plant.torque(), pulse_s=PULSE_S, pulses=PULSES, amp=AMP,
-                               max_s=max_s)
+                               end_amp=END_AMP, max_s=max_s)
         result = run_identify(str(link), out, opts, say=lambda _s: None)
     folder, fit = run_fit([result.run_dir], out / "fit")
     return fit, folder
