@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from legswing.host.analysis.fit import run_fit
-from legswing.host.ident.trial import IdentifyOptions, run_identify
+from legswing.host.ident.trial import IdentifyError, IdentifyOptions, run_identify
 from legswing.host.twin.serve import serve
 from legswing.host.twin.twin import TwinOptions
 from legswing.sim.plant import RigConfig
@@ -170,12 +170,16 @@ def main() -> int:
     ap.add_argument("--plants", type=int, default=4)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--max-s", type=float, default=MAX_S, help="identification trial bound (s)")
+    ap.add_argument("--first", type=int, default=0, metavar="K",
+                    help="start at plant K of the draw (the draw itself is unchanged)")
     args = ap.parse_args()
-    plants = box_plants(1 if args.tiny else args.plants)
+    drawn = box_plants(1 if args.tiny else args.plants)
+    plants = drawn[args.first:]
     seeds = range(1 if args.tiny else args.seeds)
     max_s = TINY_MAX_S if args.tiny else args.max_s
     worst = {"inertia": 0.0, "gravity_moment": 0.0, "decay": 0.0}
     ok = True
+    failed = 0
     with tempfile.TemporaryDirectory(prefix="legswing-identify-") as tmp:
         work = Path(tmp)
         for plant in plants:
@@ -185,7 +189,12 @@ def main() -> int:
                   f"G {true.gravity_moment:.5g}, c {true.viscous:.4g}, tau_c {true.coulomb:.4g}, "
                   f"theta0 {true.angle_offset:+.4f}; pulses {plant.torque():g} N*m)")
             for seed in seeds:
-                fit, _ = one_run(plant, seed, work, max_s)
+                try:
+                    fit, _ = one_run(plant, seed, work, max_s)
+                except IdentifyError as exc:  # e.g. a pty number another session's logger holds
+                    print(f"{plant.name}_s{seed}_failed: 1 run ({exc})")
+                    failed += 1
+                    continue
                 got = fit.parameters
                 e_i = 100.0 * (got.inertia / true.inertia - 1.0)
                 e_g = 100.0 * (got.gravity_moment / true.gravity_moment - 1.0)
@@ -201,7 +210,7 @@ def main() -> int:
                 ok = ok and abs(e_i) <= TARGET_IG_PCT and abs(e_g) <= TARGET_IG_PCT \
                     and abs(e_t) <= TARGET_DECAY_PCT
         # a term switched off: the first plant without its viscous friction
-        off = Plant("no_viscous", dataclasses.replace(plants[0].truth, viscous=0.0))
+        off = Plant("no_viscous", dataclasses.replace(drawn[0].truth, viscous=0.0))
         fit, _ = one_run(off, 0, work, min(max_s, 20.0))
         flagged = "viscous" in fit.terms_without_effect
         print(f"no_viscous_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
@@ -209,6 +218,8 @@ def main() -> int:
     print(f"worst_inertia_error: {worst['inertia']:.2f} %")
     print(f"worst_gravity_moment_error: {worst['gravity_moment']:.2f} %")
     print(f"worst_decay_time_error: {worst['decay']:.2f} %")
+    print(f"runs_failed: {failed} runs")
+    ok = ok and failed == 0
     print(f"targets_met: {int(ok and flagged)}")
     return 0 if (ok and flagged) or args.tiny else 1  # --tiny: the path, not the figures
 

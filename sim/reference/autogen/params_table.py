@@ -757,11 +757,11 @@ PARAM_TABLE: tuple[ParamInfo, ...] = (
         (('ident', (1,)),),
     ),
     ParamInfo(
-        'ident_end_amp', 'D', 0.3, 'rad',
+        'ident_end_amp', 'D', 0.15, 'rad',
         'after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety)',
         0.0, 3.0, 'identification',
         'the identification trial (ident.cpp)',
-        'small swings: where the free decay has nothing left to show',
+        'small swings, where Coulomb friction (a linear decay) shows beside the viscous (exponential)',
         (),
         (('ident', (1,)),),
     ),
@@ -857,7 +857,7 @@ class Params:
     ident_pulses: int = 12  # pulses in the trial: the first from rest at the Start, the others near turning points
     ident_omega: float = 0.6  # a later pulse fires when omega, negative, is slower than this near a turning point (rad/s)
     ident_amp: float = 1.2  # amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one) (rad)
-    ident_end_amp: float = 0.3  # after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety) (rad)
+    ident_end_amp: float = 0.15  # after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety) (rad)
     ident_max_s: float = 120.0  # the identification trial ends (torque off, idle) at the latest this long after its Start (s)
 
 

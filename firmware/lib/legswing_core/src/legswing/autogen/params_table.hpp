@@ -84,7 +84,7 @@
   X(ident_pulses, U8, 12, 1, 32, "-", "pulses in the trial: the first from rest at the Start, the others near turning points") \
   X(ident_omega, D, 0.6, 0.05, 10.0, "rad/s", "a later pulse fires when omega, negative, is slower than this near a turning point") \
   X(ident_amp, D, 1.2, 0.05, 3.0, "rad", "amplitude the pulses aim at: below it a pulse pumps (before the negative turning point), at or above it brakes (after the positive one)") \
-  X(ident_end_amp, D, 0.3, 0.0, 3.0, "rad", "after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety)") \
+  X(ident_end_amp, D, 0.15, 0.0, 3.0, "rad", "after the last pulse, the trial ends at the first turning point below this amplitude; below ident_amp (ParamStatus safety)") \
   X(ident_max_s, D, 120.0, 1.0, 600.0, "s", "the identification trial ends (torque off, idle) at the latest this long after its Start")
 
 // X(name, last): a parameter with named codes; above `last` is kParamBadEnum.
