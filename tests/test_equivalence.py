@@ -86,7 +86,7 @@ def valid_params(draw: st.DrawFn) -> Params:
     if draw(st.sampled_from([0, 0, 0, 1])):
         amp = draw(st.floats(0.1, 1.9))
         updates.update(
-            ident=1, ident_torque=max(0.01, updates["u_max"] * draw(st.floats(0.1, 1.0))),
+            ident=1, ident_torque=min(100.0, max(0.01, updates["u_max"] * draw(st.floats(0.1, 1.0)))),
             ident_pulse_s=draw(st.floats(0.01, 0.5)), ident_pulses=draw(st.integers(1, 32)),
             ident_omega=draw(st.floats(0.05, 5.0)), ident_amp=amp,
             ident_end_amp=amp * draw(st.floats(0.0, 0.9)), ident_max_s=draw(st.floats(1.0, 5.0)),
