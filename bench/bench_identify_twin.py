@@ -211,7 +211,7 @@ def main() -> int:
                     and abs(e_t) <= TARGET_DECAY_PCT
         # a term switched off: the first plant without its viscous friction
         off = Plant("no_viscous", dataclasses.replace(drawn[0].truth, viscous=0.0))
-        fit, _ = one_run(off, 0, work, min(max_s, 20.0))
+        fit, _ = one_run(off, 0, work, max_s)  # a linear decay: the whole trial
         flagged = "viscous" in fit.terms_without_effect
         print(f"no_viscous_terms_without_effect: {','.join(fit.terms_without_effect) or 'none'}")
         print(f"no_viscous_flagged: {int(flagged)}")
