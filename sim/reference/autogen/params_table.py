@@ -676,33 +676,6 @@ PARAM_TABLE: tuple[ParamInfo, ...] = (
         (),
     ),
     ParamInfo(
-        'reserved_67', 'U8', 0.0, '-',
-        'reserved (id allocated to another branch)',
-        0.0, 0.0, 'reserved',
-        'nothing (a placeholder id)',
-        'always 0',
-        (),
-        (),
-    ),
-    ParamInfo(
-        'reserved_68', 'U8', 0.0, '-',
-        'reserved (id allocated to another branch)',
-        0.0, 0.0, 'reserved',
-        'nothing (a placeholder id)',
-        'always 0',
-        (),
-        (),
-    ),
-    ParamInfo(
-        'reserved_69', 'U8', 0.0, '-',
-        'reserved (id allocated to another branch)',
-        0.0, 0.0, 'reserved',
-        'nothing (a placeholder id)',
-        'always 0',
-        (),
-        (),
-    ),
-    ParamInfo(
         'ident', 'U8', 0.0, '-',
         '1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller',
         0.0, 1.0, 'identification',
@@ -848,9 +821,6 @@ class Params:
     consist_rms_max: float = 0.02  # consistency: RMS of d(theta) - omega*dt above this (+ ratio) is a fault (rad)
     consist_ratio: float = 0.5  # consistency: the limit grows by this share of the gyro increment's RMS
     host_timeout_s: float = 1.0  # host-link watchdog: a trial the logger's Heartbeat armed stops (link fault) after this long without a host frame; 0 = off, else >= 0.25 (s)
-    reserved_67: int = 0  # reserved (id allocated to another branch)
-    reserved_68: int = 0  # reserved (id allocated to another branch)
-    reserved_69: int = 0  # reserved (id allocated to another branch)
     ident: int = 0  # 1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller
     ident_torque: float = 1.0  # joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits) (N*m)
     ident_pulse_s: float = 0.25  # length of every identification pulse (s)

@@ -75,9 +75,6 @@
   X(consist_rms_max, D, 0.02, 0.001, 0.2, "rad", "consistency: RMS of d(theta) - omega*dt above this (+ ratio) is a fault") \
   X(consist_ratio, D, 0.5, 0.0, 1.5, "-", "consistency: the limit grows by this share of the gyro increment's RMS") \
   X(host_timeout_s, D, 1.0, 0.0, 10.0, "s", "host-link watchdog: a trial the logger's Heartbeat armed stops (link fault) after this long without a host frame; 0 = off, else >= 0.25") \
-  X(reserved_67, U8, 0, 0, 0, "-", "reserved (id allocated to another branch)") \
-  X(reserved_68, U8, 0, 0, 0, "-", "reserved (id allocated to another branch)") \
-  X(reserved_69, U8, 0, 0, 0, "-", "reserved (id allocated to another branch)") \
   X(ident, U8, 0, 0, 1, "-", "1 = a Start runs the identification trial (known pulses, then a free decay; ends by itself), 0 = the controller") \
   X(ident_torque, D, 1.0, 0.01, 100.0, "N*m", "joint torque of every identification pulse; must lie in [u_min, u_max] (ParamStatus limits)") \
   X(ident_pulse_s, D, 0.25, 0.01, 2.0, "s", "length of every identification pulse") \

@@ -22,7 +22,7 @@ constexpr size_t kMaxFrame = 1024;  ///< unencoded, header..crc (bytes)
 constexpr size_t kMaxCommandFrame = 64;  ///< host -> device limit
 constexpr size_t kHeaderSize = 10;
 constexpr size_t kCrcSize = 2;
-constexpr uint16_t kWireParamCount = 78;
+constexpr uint16_t kWireParamCount = 75;
 static_assert(kWireParamCount == kParamCount,
               "params.toml changed: run python tools/gen_protocol.py");
 
