@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from legswing.host.device.printable import printable
-from legswing.sim.fork_signals import release_in_child, stop_signals_held
 from legswing.host.record.ready import parse_ready
+from legswing.sim.fork_signals import release_in_child, stop_signals_held
 
 
 class LoggerProcessError(RuntimeError):
