@@ -31,6 +31,11 @@ What the data cannot tell is said, not hidden:
 - a term whose value is within two standard errors of zero is listed in
   ``terms_without_effect``: removing it would change nothing the data shows;
   it is then held at zero and the rest fitted again;
+- a term strongly correlated with another (k with G, c with tau_c) must earn
+  its place by refit: fitted again without it, it is kept only if the
+  windows' simulation error rises more than the noise explains (a
+  likelihood-ratio test, :func:`removal_statistic`); its sd alone cannot
+  say, the neighbour absorbs or lends it;
 - residuals that are not white (:mod:`legswing.sim.plant_whiteness`) flag a
   model that misses something the data show.
 
@@ -74,6 +79,13 @@ TORQUE_INDEPENDENCE_MIN = 0.05
 # Smallest / largest singular value of the column-scaled Jacobian below which a direction is
 # blind (I and G under bang-bang torque: 4e-5; G against k on 10 s of small swings: 5e-3).
 CONDITION_MIN = 1e-3
+# |correlation| with another parameter above which a term's own sd no longer tells whether the
+# data need it (G against a spurious k below 1.2 rad: -0.96): such a term is tested by refit.
+CORRELATED = 0.9
+# The rise in the simulation error, in noise variances of one independent sample, a term must buy
+# to be kept: chi^2 with one degree of freedom at p = 0.001 (a spurious k on the twin scored
+# 3-8, the real springs of tests/test_fit.py hundreds).
+REMOVAL_STATISTIC_MIN = 10.83
 
 
 @dataclass(frozen=True)
@@ -129,6 +141,9 @@ class FitResult:
     torque_clipped_samples: int = 0  # samples beyond FitOptions.torque_limit, clipped to it
     windows_not_white: int = 0  # windows whose residuals fail the whiteness test
     residuals_white: bool = True  # False: the model leaves structure in the residuals (plant_whiteness)
+    cost: float = 0.0  # sum of the squared scaled residuals at the optimum
+    noise_variance: float = 0.0  # s^2: cost per degree of freedom
+    removal_tested: dict[str, float] = field(default_factory=dict)  # term -> removal_statistic
 
     def values(self) -> dict[str, float | None]:
         """The values for plant.json: None where not identified."""
@@ -393,17 +408,72 @@ def _fit_refined(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
         first = _fit_once(recs, opts)
         first.windows_left_out = sorted(opts.left_out)
     drop = [n for n in first.terms_without_effect if n not in opts.fixed]
-    if not opts.drop_terms_without_effect or not drop:
+    if not opts.drop_terms_without_effect:
         return first
+    if not drop:
+        return _removal_tested(recs, opts, first)
     held = dataclasses.replace(opts, fixed={**opts.fixed, **{n: 0.0 for n in drop}})
-    second = _fit_once(recs, held)
-    second.windows_left_out = first.windows_left_out
-    second.terms_without_effect = sorted(set(drop) | set(second.terms_without_effect),
-                                         key=PARAMETER_NAMES.index)
-    for n in drop:
-        second.sd[n] = None  # held at zero, not measured
-    second.nfev += first.nfev
-    return second
+    second = _held_at_zero(_fit_once(recs, held), first, drop)
+    return _removal_tested(recs, held, second)
+
+
+def _held_at_zero(reduced: FitResult, before: FitResult, held: Sequence[str]) -> FitResult:
+    """``reduced`` (fitted with ``held`` at zero) carrying what ``before`` found and counted."""
+    reduced.windows_left_out = before.windows_left_out
+    reduced.terms_without_effect = sorted(set(held) | set(before.terms_without_effect)
+                                          | set(reduced.terms_without_effect),
+                                          key=PARAMETER_NAMES.index)
+    reduced.removal_tested = {**before.removal_tested, **reduced.removal_tested}
+    reduced.nfev += before.nfev
+    return reduced
+
+
+def removal_statistic(full: FitResult, reduced: FitResult) -> float:
+    """How much the simulation error rose when a term was held at zero, in units the noise explains.
+
+    Twice the log-likelihood ratio of Gaussian residuals: the rise in the sum
+    of squares over s^2, divided by the residuals' correlation time (a
+    window's error is one smooth curve: a rise spread over tau correlated
+    samples is worth one independent one). chi^2(1) if the term is not there.
+    """
+    per_sample = full.noise_variance * full.sd_inflation
+    return (reduced.cost - full.cost) / per_sample if per_sample > 0 else math.inf
+
+
+def _correlated_terms(result: FitResult, opts: FitOptions) -> list[str]:
+    """Optional terms still free whose correlation with another parameter hides whether they matter.
+
+    Least significant (|value| / sd) first.
+    """
+    out = []
+    for n in OPTIONAL_TERMS:
+        if n in opts.fixed or n in result.removal_tested or n in result.not_identified:
+            continue
+        sd = result.sd.get(n)
+        if sd is None or not result.correlations.get(n):
+            continue
+        if max(abs(c) for c in result.correlations[n].values()) >= CORRELATED:
+            out.append((abs(getattr(result.parameters, n)) / sd if sd > 0 else math.inf, n))
+    return [n for _, n in sorted(out)]
+
+
+def _removal_tested(recs: Sequence[Recording], opts: FitOptions, full: FitResult) -> FitResult:
+    """Each strongly correlated term refitted away: kept only if removal_statistic says it must be."""
+    for _ in OPTIONAL_TERMS:  # at most one test per term
+        candidates = _correlated_terms(full, opts)
+        if not candidates:
+            break
+        n = candidates[0]
+        held = dataclasses.replace(opts, fixed={**opts.fixed, n: 0.0})
+        reduced = _fit_once(recs, held)
+        stat = removal_statistic(full, reduced)
+        full.removal_tested[n] = round(stat, 3)
+        if stat >= REMOVAL_STATISTIC_MIN:
+            full.nfev += reduced.nfev
+            continue
+        reduced.removal_tested = dict(full.removal_tested)
+        full, opts = _held_at_zero(reduced, full, [n]), held
+    return full
 
 
 def _physical(p: PlantParameters) -> PlantParameters:
@@ -605,6 +675,7 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
         windows_not_white=int(np.count_nonzero(white_p < WINDOW_P_MIN)),
         residuals_white=not not_white(int(np.count_nonzero(white_p < WINDOW_P_MIN)),
                                       int(np.count_nonzero(mask.any(axis=1)))),
+        cost=2.0 * float(sol.cost), noise_variance=s2,
     )
 
 

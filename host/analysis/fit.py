@@ -246,7 +246,8 @@ def result_document(result: FitResult, opts: FitOptions, sources: Sequence[str],
                       "per_window": result.window_rms, "per_swing": list(swings)},
         "fit": {"window_s": opts.window_s, "step_s": opts.step_s, "max_delay_s": opts.max_delay_s,
                 "torque_limit": opts.torque_limit,
-                "evaluations": result.nfev, "sd_inflation": result.sd_inflation},
+                "evaluations": result.nfev, "sd_inflation": result.sd_inflation,
+                "removal_tested": result.removal_tested},
         "notes": notes,
     }
     return plant_document(result.values(), result.sd, opts.coulomb_smoothing, torque_unit, extra)
@@ -336,7 +337,10 @@ def summary(result: FitResult, torque_unit: str = "N*m") -> list[str]:
         if n in result.not_identified:
             lines.append(f"{n}: not identified by this data")
         elif sd is None:
-            why = "no effect in a first fit" if n in result.terms_without_effect else "given"
+            why = "given"
+            if n in result.terms_without_effect:
+                why = ("no effect: a refit without it fits as well"
+                       if n in result.removal_tested else "no effect in a first fit")
             lines.append(f"{n}: held at {v:.6g} {unit} ({why})")
         else:
             tag = "  (no effect: within 2 sd of 0)" if n in result.terms_without_effect else ""
