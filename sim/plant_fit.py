@@ -31,7 +31,7 @@ What the data cannot tell is said, not hidden:
 - a term whose value is within two standard errors of zero is listed in
   ``terms_without_effect``: removing it would change nothing the data shows;
   it is then held at zero and the rest fitted again;
-- a term strongly correlated with another (k with G, c with tau_c) must earn
+- a term strongly correlated with I or G (a spring k with G) must earn
   its place by refit: fitted again without it, it is kept only if the
   windows' simulation error rises more than the noise explains (a
   likelihood-ratio test, :func:`removal_statistic`); its sd alone cannot
@@ -79,12 +79,15 @@ TORQUE_INDEPENDENCE_MIN = 0.05
 # Smallest / largest singular value of the column-scaled Jacobian below which a direction is
 # blind (I and G under bang-bang torque: 4e-5; G against k on 10 s of small swings: 5e-3).
 CONDITION_MIN = 1e-3
-# |correlation| with another parameter above which a term's own sd no longer tells whether the
-# data need it (G against a spurious k below 1.2 rad: -0.96): such a term is tested by refit.
+# |correlation| with I or G (terms every plant has) above which an optional term's own sd no
+# longer tells whether the data need it (G against a spurious k below 1.2 rad: -0.96): such a
+# term is tested by refit. Not c against tau_c: both can be real, and a refit without either
+# leaves the other to stand in for it (a real tau_c of 0.02 N*m went that way on the twin).
 CORRELATED = 0.9
+ALWAYS_PRESENT: tuple[str, ...] = ("inertia", "gravity_moment")
 # The rise in the simulation error, in noise variances of one independent sample, a term must buy
-# to be kept: chi^2 with one degree of freedom at p = 0.001 (a spurious k on the twin scored
-# 3-8, the real springs of tests/test_fit.py hundreds).
+# to be kept: chi^2 with one degree of freedom at p = 0.001 (spurious springs on synthetic
+# swings scored 5.1; a real k = 0.3 on 10 s, 20; k = 0.6, 300).
 REMOVAL_STATISTIC_MIN = 10.83
 
 
@@ -441,7 +444,7 @@ def removal_statistic(full: FitResult, reduced: FitResult) -> float:
 
 
 def _correlated_terms(result: FitResult, opts: FitOptions) -> list[str]:
-    """Optional terms still free whose correlation with another parameter hides whether they matter.
+    """Optional terms still free whose correlation with I or G hides whether they matter.
 
     Least significant (|value| / sd) first.
     """
@@ -452,7 +455,8 @@ def _correlated_terms(result: FitResult, opts: FitOptions) -> list[str]:
         sd = result.sd.get(n)
         if sd is None or not result.correlations.get(n):
             continue
-        if max(abs(c) for c in result.correlations[n].values()) >= CORRELATED:
+        with_present = [abs(c) for m, c in result.correlations[n].items() if m in ALWAYS_PRESENT]
+        if max(with_present, default=0.0) >= CORRELATED:
             out.append((abs(getattr(result.parameters, n)) / sd if sd > 0 else math.inf, n))
     return [n for _, n in sorted(out)]
 

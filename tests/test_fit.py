@@ -13,7 +13,7 @@ import pytest
 from legswing.host.analysis.fit import CsvColumns, held_torque, read_recording, stale_samples
 from legswing.host.cli.main import main
 from legswing.sim.plant import RigConfig, TickPlant
-from legswing.sim.plant_fit import FitOptions, fit_plant
+from legswing.sim.plant_fit import REMOVAL_STATISTIC_MIN, FitOptions, fit_plant
 from legswing.sim.plant_model import (
     PARAMETER_NAMES,
     PlantFileError,
@@ -246,6 +246,25 @@ def test_a_model_missing_a_term_is_flagged_by_whiteness_a_right_one_is_not() -> 
     right = fit_plant([synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)], HOLD_K)
     assert right.residuals_white
     assert all("white_p" in w for w in right.window_rms)
+
+
+def test_a_spring_no_plant_has_must_earn_its_place_by_refit() -> None:
+    # 10 s of swings below 1 rad: corr(G, k) -0.98; 6d6c1be kept k = 0.36 +- 0.16 (2.2 sd)
+    # and G came out -10.7 %; refitted without k the error rises by what the noise explains
+    rec = synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)
+    res = fit_plant([rec], FitOptions())
+    assert "stiffness" in res.terms_without_effect and res.parameters.stiffness == 0.0
+    assert res.removal_tested["stiffness"] < REMOVAL_STATISTIC_MIN
+    assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
+
+
+def test_a_real_spring_survives_the_refit_test() -> None:
+    springy = dataclasses.replace(SIMPLE, stiffness=0.3)  # about 4 sd on this record
+    res = fit_plant([synthetic_recording(springy, 10.0, dt=DT, seed=3)], FitOptions())
+    assert "stiffness" not in res.terms_without_effect
+    assert res.removal_tested["stiffness"] > REMOVAL_STATISTIC_MIN
+    assert res.parameters.stiffness == pytest.approx(0.3, rel=0.1)
+    assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
 
 
 def test_ljung_box_p_is_uniform_on_white_noise_and_small_on_a_curve() -> None:

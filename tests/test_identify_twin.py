@@ -59,11 +59,9 @@ def test_identify_then_fit_gives_the_twins_plant_back(tmp_path: Path,
     _, fit = run_fit([run], tmp_path / "fit")
     got = fit.parameters
     assert abs(got.inertia / PLANT["inertia"] - 1.0) < 0.02, got
-    # G within 2 % in 18 of 20 bench runs: in the others the fit keeps a spurious spring
-    # k (corr(G, k) about -0.96 below 1.2 rad): box0 seed 4, G +3.9 % and G + k -0.8 %
-    # (docs/lab/2026-12-21-identify.md); this one run is held to what holds in every run.
-    assert abs((got.gravity_moment + got.stiffness) / PLANT["gravity_moment"] - 1.0) < 0.02, got
-    assert abs(got.gravity_moment / PLANT["gravity_moment"] - 1.0) < 0.05, got
+    # a spring k the plant has not must earn its place by refit (sim/plant_fit.py): without
+    # that test the fit kept one in 3 of 20 bench runs and G moved up to 3.9 %
+    assert abs(got.gravity_moment / PLANT["gravity_moment"] - 1.0) < 0.02, got
     assert "inertia" not in fit.not_identified
 
 
