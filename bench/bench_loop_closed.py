@@ -12,7 +12,7 @@ trial with the tuned set; `legswing compare` predicts that trial per swing
 from the fitted plant, open loop and closed loop.
 
 Pass: on every decision after the third swing the prediction error is
-within the band of the run's own measurement noise (host/analysis/compare.py
+within the band of the run's own measurement noise (host/plant/compare.py
 says how it is made: k sd, k from the number of decisions), open loop and
 closed loop. The control: the same
 trial compared with the plant sim/plant.py assumes for the bench
@@ -34,9 +34,9 @@ import threading
 import time
 from pathlib import Path
 
-from legswing.host.analysis.compare import Comparison, compare_run, write_comparison
 from legswing.host.analysis.fit import run_fit
-from legswing.host.analysis.tune import tune, write_tuned
+from legswing.host.plant.compare import Comparison, compare_run, write_comparison
+from legswing.host.plant.tune import tune, write_tuned
 from legswing.host.twin.twin import TwinOptions, run_twin
 from legswing.sim.plant import RigConfig
 from legswing.sim.plant_model import (

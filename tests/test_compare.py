@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legswing.host.analysis.compare import sensor_noise
 from legswing.host.cli.main import main
+from legswing.host.plant.compare import sensor_noise
 from legswing.sim.plant_model import PARAMETER_NAMES, plant_document, write_plant_json
 
 ROOT = Path(__file__).resolve().parents[1]

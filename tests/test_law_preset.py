@@ -147,7 +147,9 @@ def test_the_twin_takes_its_device_as_an_argument(tmp_path: Path) -> None:
 
     opts = TwinOptions(swings=2)
     res = run_twin(opts, tmp_path, backend=backend)
-    assert made == [build_setup(opts)]
+    # every setup has its own serial (sih_setup.twin_serial); the rest is the options' setup
+    assert [dataclasses.replace(m, serial="") for m in made] == \
+        [dataclasses.replace(build_setup(opts), serial="")]
     assert res.verify_ok and res.swings >= 2
     assert Counting.ticks == round(res.sim_seconds * 1000)
     assert dataclasses.asdict(opts)["target"] == "native"

@@ -19,6 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # host/'s rooms, top floor first: a room may import the rooms below it only.
 FLOORS: tuple[tuple[str, ...], ...] = (
     ("cli",),
+    ("plant",),
     ("twin", "ident"),
     ("analysis", "record"),
     ("device", "run"),

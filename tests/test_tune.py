@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from legswing.host.analysis.tune import TuneRefused, tune, write_tuned
 from legswing.host.cli.main import main
 from legswing.host.params_file import load_params
+from legswing.host.plant.tune import TuneRefused, tune, write_tuned
 from legswing.sim.linearize import linearize_model
 from legswing.sim.motor import MotorConfig
 from legswing.sim.pendulum import Pendulum

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from legswing.host.analysis.tune import CHECK_LAST, initial_state, tune
+from legswing.host.plant.tune import CHECK_LAST, initial_state, tune
 from legswing.host.twin.rig_sim import run_sih_loop
 from legswing.sim.imu import ImuConfig
 from legswing.sim.plant_events import z_of

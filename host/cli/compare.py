@@ -1,4 +1,4 @@
-"""``legswing compare``: a run against the twin of its fitted plant (legswing.host.analysis.compare)."""
+"""``legswing compare``: a run against the twin of its fitted plant (legswing.host.plant.compare)."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from legswing.host.analysis.compare import compare_run, summary, write_comparison
+    from legswing.host.plant.compare import compare_run, summary, write_comparison
 
     if not args.run.is_dir():
         raise UserError(f"{args.run}: no such run folder")

@@ -1,4 +1,4 @@
-"""``legswing tune``: a controller's parameters for a fitted plant (legswing.host.analysis.tune)."""
+"""``legswing tune``: a controller's parameters for a fitted plant (legswing.host.plant.tune)."""
 
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
 
 def _tune(args: argparse.Namespace) -> int:
-    from legswing.host.analysis.tune import summary, tune, write_tuned
     from legswing.host.params_file import ParamsFileError, load_params
+    from legswing.host.plant.tune import summary, tune, write_tuned
 
     if args.out.exists():
         raise UserError(f"--out {args.out} exists; it is never overwritten: choose a new name")
