@@ -121,6 +121,10 @@ class FitOptions:
     max_retime_s: float = 0.01  # torque logged up to this late is re-timed (at least one sample)
     torque_limit: float | None = None  # the drive's limit: a recorded torque beyond it is clipped
     unstable_gain: float = 10.0  # a window that grows a start-state error this much is left out
+    # each window's start state corrected by least squares (its error curves projected out of the
+    # residuals): a measured start is off by the sensor's noise, and that error, carried through
+    # the window, otherwise bends the friction pair (docs/fit.md)
+    fit_start_state: bool = True
 
 
 @dataclass
@@ -584,8 +588,10 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
 
     def residual_sets(sets: np.ndarray) -> np.ndarray:
         th, om = _simulate_sets(sets, win, dt, eps)
-        r = np.concatenate([((th - win.theta) / s_th)[:, mask], ((om - win.omega) / s_om)[:, mask]],
-                           axis=1)
+        e_th, e_om = (th - win.theta) / s_th, (om - win.omega) / s_om
+        if opts.fit_start_state:
+            e_th, e_om = _start_error_removed(sets[0], win, dt, eps, e_th, e_om, s_th, s_om)
+        r = np.concatenate([e_th[:, mask], e_om[:, mask]], axis=1)
         return np.nan_to_num(r, nan=1e3, posinf=1e3, neginf=-1e3)
 
     cache: dict[bytes, np.ndarray] = {}
@@ -619,7 +625,8 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
     p = PlantParameters.from_array(full(sol.x))
     jmat = jac(sol.x)
     m, k = jmat.shape
-    s2 = 2.0 * float(sol.cost) / max(1, m - k)
+    start_dof = 2 * len(win.start) if opts.fit_start_state else 0  # two start values per window
+    s2 = 2.0 * float(sol.cost) / max(1, m - k - start_dof)
     col = np.linalg.norm(jmat, axis=0)
     col = np.where(col > 0, col, 1.0)
     jn = jmat / col
@@ -629,8 +636,12 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
         if s_i < CONDITION_MIN * sv[0]:
             blind |= {free[i] for i in np.flatnonzero(np.abs(v) > 0.3)}
     th_fit, om_fit = _simulate_sets(p.as_array()[None, :], win, dt, eps)
-    inflation = max(_correlation_time(th_fit[0] - win.theta, mask),
-                    _correlation_time(om_fit[0] - win.omega, mask))
+    e_th, e_om = th_fit[0] - win.theta, om_fit[0] - win.omega
+    if opts.fit_start_state:
+        e3_th, e3_om = _start_error_removed(p.as_array(), win, dt, eps, e_th[None], e_om[None],
+                                            s_th, s_om)
+        e_th, e_om = e3_th[0] * s_th, e3_om[0] * s_om
+    inflation = max(_correlation_time(e_th, mask), _correlation_time(e_om, mask))
     cov_n = np.linalg.pinv(jn.T @ jn, rcond=1e-12) * s2 * inflation
     cov = cov_n / np.outer(col, col)
     sd_free = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -681,6 +692,29 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
                                       int(np.count_nonzero(mask.any(axis=1)))),
         cost=2.0 * float(sol.cost), noise_variance=s2,
     )
+
+
+def _start_error_removed(q: np.ndarray, win: _Windows, dt: float, eps: float,
+                         e_th: np.ndarray, e_om: np.ndarray, s_th: float,
+                         s_om: float) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals (S, W, N+1) less, per window, their least-squares fit by the start-state error curves.
+
+    The first-order effect of fitting each window's start (theta, theta') as
+    well: what a start off by the sensor's noise explains is not the plant's
+    to explain. The curves are those of ``q`` (the point being evaluated) for
+    every set: the finite-difference neighbours share them.
+    """
+    sens_th, sens_om, _ = _start_sensitivity(q, win, dt, eps)
+    m = win.mask[:, None, :]
+    basis = np.concatenate([np.where(m, sens_th / s_th, 0.0), np.where(m, sens_om / s_om, 0.0)],
+                           axis=2)  # (W, 2, 2(N+1))
+    basis = np.nan_to_num(basis, nan=0.0, posinf=0.0, neginf=0.0)
+    gram = np.einsum("wak,wbk->wab", basis, basis) + 1e-12 * np.eye(2)
+    e = np.concatenate([np.where(win.mask, e_th, 0.0), np.where(win.mask, e_om, 0.0)], axis=2)
+    coef = np.linalg.solve(gram[None], np.einsum("wak,swk->swa", basis, e)[..., None])[..., 0]
+    rest = e - np.einsum("swa,wak->swk", coef, basis)
+    n1 = e_th.shape[2]
+    return rest[:, :, :n1], rest[:, :, n1:]
 
 
 def _whiteness(p: PlantParameters, win: _Windows, err_th: np.ndarray, err_om: np.ndarray,
