@@ -123,8 +123,9 @@ class FitOptions:
     unstable_gain: float = 10.0  # a window that grows a start-state error this much is left out
     # each window's start state corrected by least squares (its error curves projected out of the
     # residuals): a measured start is off by the sensor's noise, and that error, carried through
-    # the window, otherwise bends the friction pair (docs/fit.md)
-    fit_start_state: bool = True
+    # the window, otherwise bends the friction pair (docs/fit.md). Off by default until the
+    # spring's loss of power it costs (a real k = 0.3 on 10 s then fails the refit test) is settled.
+    fit_start_state: bool = False
 
 
 @dataclass

@@ -13,7 +13,7 @@ import pytest
 from legswing.host.analysis.fit import CsvColumns, held_torque, read_recording, stale_samples
 from legswing.host.cli.main import main
 from legswing.sim.plant import RigConfig, TickPlant
-from legswing.sim.plant_fit import REMOVAL_STATISTIC_MIN, FitOptions, fit_plant
+from legswing.sim.plant_fit import REMOVAL_STATISTIC_MIN, FitOptions, Recording, fit_plant
 from legswing.sim.plant_model import (
     PARAMETER_NAMES,
     PlantFileError,
@@ -327,3 +327,40 @@ def test_a_recording_balanced_throughout_is_refused_in_one_line() -> None:
     with pytest.raises(ValueError, match="no window an open-loop replay can follow") as err:
         fit_plant([balanced_recording(SIMPLE, 4.0, dt=DT, seed=3)], HOLD_K)
     assert "\n" not in str(err.value)
+
+
+def _pumped_through_a_100_hz_imu(p: PlantParameters, seed: int, seconds: float = 40.0) -> Recording:
+    """The identify trial's shape on the exact model: four pulses of 0.5 G fired just before the
+    negative turning point, then a free decay; theta and theta' sampled at 100 Hz with the twin's
+    IMU noise (sim/imu.py ImuConfig), quantised, interpolated onto the 1 kHz grid as the reader does."""
+    dt, every = 1e-3, 10
+    n = int(round(seconds / dt))
+    rng = np.random.default_rng(seed)
+    u, th, om = np.zeros(n), np.zeros(n + 1), np.zeros(n + 1)
+    th[0] = p.angle_offset
+    pulses, on_until, level = 1, 300, round(0.5 * p.gravity_moment, 1)  # the first from rest
+    for i in range(n):  # each later pulse decided on the state, tick by tick, as the trial does
+        if i < on_until:
+            u[i] = level
+        elif pulses < 4 and -0.6 < om[i] < 0.0 and i > on_until + 500 and th[i] < p.angle_offset:
+            on_until, pulses, u[i] = i + 300, pulses + 1, level
+        a, b = simulate(p, th[i], om[i], u[i : i + 1], dt)
+        th[i + 1], om[i + 1] = a[1], b[1]
+    lsb = math.pi / 180.0 / 16.0
+    t = np.arange(n) * dt
+    ts = t[::every]
+    th_s = quantised(th[:-1:every] + rng.normal(0.0, 0.005, ts.size), lsb)
+    om_s = quantised(om[:-1:every] + rng.normal(0.0, 0.05, ts.size), lsb)
+    return Recording(f"imu{seed}", dt, np.interp(t, ts, th_s), np.interp(t, ts, om_s), u)
+
+
+def test_a_noisy_start_state_does_not_bend_the_friction_pair() -> None:
+    # box2 of bench/bench_identify_twin.py: a measured window start off by the IMU's rate noise
+    # (0.05 rad/s) biased c low and tau_c high (mean of 4 seeds -5 %, +15 %; G +7 % on one)
+    p = PlantParameters(inertia=0.08622, gravity_moment=1.8823, viscous=0.0329, coulomb=0.025,
+                        angle_offset=-0.0244)
+    opts = FitOptions(fit_start_state=True)
+    got = [fit_plant([_pumped_through_a_100_hz_imu(p, s)], opts).parameters for s in range(4)]
+    assert np.mean([g.viscous for g in got]) == pytest.approx(p.viscous, rel=0.03)
+    assert np.mean([g.coulomb for g in got]) == pytest.approx(p.coulomb, rel=0.08)
+    assert max(abs(g.gravity_moment / p.gravity_moment - 1.0) for g in got) < 0.02
