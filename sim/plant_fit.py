@@ -125,7 +125,7 @@ class FitOptions:
     # residuals): a measured start is off by the sensor's noise, and that error, carried through
     # the window, otherwise bends the friction pair (docs/fit.md). Off by default until the
     # spring's loss of power it costs (a real k = 0.3 on 10 s then fails the refit test) is settled.
-    fit_start_state: bool = False
+    fit_start_state: bool = True
 
 
 @dataclass
@@ -639,8 +639,8 @@ def _fit_once(recs: Sequence[Recording], opts: FitOptions) -> FitResult:
     th_fit, om_fit = _simulate_sets(p.as_array()[None, :], win, dt, eps)
     e_th, e_om = th_fit[0] - win.theta, om_fit[0] - win.omega
     if opts.fit_start_state:
-        e3_th, e3_om = _start_error_removed(p.as_array(), win, dt, eps, e_th[None], e_om[None],
-                                            s_th, s_om)
+        e3_th, e3_om = _start_error_removed(p.as_array(), win, dt, eps, e_th[None] / s_th,
+                                            e_om[None] / s_om, s_th, s_om)
         e_th, e_om = e3_th[0] * s_th, e3_om[0] * s_om
     inflation = max(_correlation_time(e_th, mask), _correlation_time(e_om, mask))
     cov_n = np.linalg.pinv(jn.T @ jn, rcond=1e-12) * s2 * inflation

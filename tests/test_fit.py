@@ -250,11 +250,12 @@ def test_a_model_missing_a_term_is_flagged_by_whiteness_a_right_one_is_not() -> 
 
 def test_a_spring_no_plant_has_must_earn_its_place_by_refit() -> None:
     # 10 s of swings below 1 rad: corr(G, k) -0.98; 6d6c1be kept k = 0.36 +- 0.16 (2.2 sd)
-    # and G came out -10.7 %; refitted without k the error rises by what the noise explains
+    # and G came out -10.7 %; refitted without k the error rises by what the noise explains (with
+    # the window starts corrected, k's sd is honest and the 2-sd rule may drop it before any refit)
     rec = synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)
     res = fit_plant([rec], FitOptions())
     assert "stiffness" in res.terms_without_effect and res.parameters.stiffness == 0.0
-    assert res.removal_tested["stiffness"] < REMOVAL_STATISTIC_MIN
+    assert res.removal_tested.get("stiffness", 0.0) < REMOVAL_STATISTIC_MIN
     assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
 
 
@@ -359,8 +360,7 @@ def test_a_noisy_start_state_does_not_bend_the_friction_pair() -> None:
     # (0.05 rad/s) biased c low and tau_c high (mean of 4 seeds -5 %, +15 %; G +7 % on one)
     p = PlantParameters(inertia=0.08622, gravity_moment=1.8823, viscous=0.0329, coulomb=0.025,
                         angle_offset=-0.0244)
-    opts = FitOptions(fit_start_state=True)
-    got = [fit_plant([_pumped_through_a_100_hz_imu(p, s)], opts).parameters for s in range(4)]
+    got = [fit_plant([_pumped_through_a_100_hz_imu(p, s)], FitOptions()).parameters for s in range(4)]
     assert np.mean([g.viscous for g in got]) == pytest.approx(p.viscous, rel=0.03)
     assert np.mean([g.coulomb for g in got]) == pytest.approx(p.coulomb, rel=0.08)
     assert max(abs(g.gravity_moment / p.gravity_moment - 1.0) for g in got) < 0.02
