@@ -13,7 +13,7 @@ import pytest
 from legswing.host.analysis.fit import CsvColumns, held_torque, read_recording, stale_samples
 from legswing.host.cli.main import main
 from legswing.sim.plant import RigConfig, TickPlant
-from legswing.sim.plant_fit import REMOVAL_STATISTIC_MIN, FitOptions, fit_plant
+from legswing.sim.plant_fit import REMOVAL_STATISTIC_MIN, FitOptions, Recording, fit_plant
 from legswing.sim.plant_model import (
     PARAMETER_NAMES,
     PlantFileError,
@@ -250,11 +250,12 @@ def test_a_model_missing_a_term_is_flagged_by_whiteness_a_right_one_is_not() -> 
 
 def test_a_spring_no_plant_has_must_earn_its_place_by_refit() -> None:
     # 10 s of swings below 1 rad: corr(G, k) -0.98; 6d6c1be kept k = 0.36 +- 0.16 (2.2 sd)
-    # and G came out -10.7 %; refitted without k the error rises by what the noise explains
+    # and G came out -10.7 %; refitted without k the error rises by what the noise explains (with
+    # the window starts corrected, k's sd is honest and the 2-sd rule may drop it before any refit)
     rec = synthetic_recording(SIMPLE, 10.0, dt=DT, seed=3)
     res = fit_plant([rec], FitOptions())
     assert "stiffness" in res.terms_without_effect and res.parameters.stiffness == 0.0
-    assert res.removal_tested["stiffness"] < REMOVAL_STATISTIC_MIN
+    assert res.removal_tested.get("stiffness", 0.0) < REMOVAL_STATISTIC_MIN
     assert res.parameters.gravity_moment == pytest.approx(SIMPLE.gravity_moment, rel=0.01)
 
 
@@ -327,3 +328,39 @@ def test_a_recording_balanced_throughout_is_refused_in_one_line() -> None:
     with pytest.raises(ValueError, match="no window an open-loop replay can follow") as err:
         fit_plant([balanced_recording(SIMPLE, 4.0, dt=DT, seed=3)], HOLD_K)
     assert "\n" not in str(err.value)
+
+
+def _pumped_through_a_100_hz_imu(p: PlantParameters, seed: int, seconds: float = 40.0) -> Recording:
+    """The identify trial's shape on the exact model: four pulses of 0.5 G fired just before the
+    negative turning point, then a free decay; theta and theta' sampled at 100 Hz with the twin's
+    IMU noise (sim/imu.py ImuConfig), quantised, interpolated onto the 1 kHz grid as the reader does."""
+    dt, every = 1e-3, 10
+    n = int(round(seconds / dt))
+    rng = np.random.default_rng(seed)
+    u, th, om = np.zeros(n), np.zeros(n + 1), np.zeros(n + 1)
+    th[0] = p.angle_offset
+    pulses, on_until, level = 1, 300, round(0.5 * p.gravity_moment, 1)  # the first from rest
+    for i in range(n):  # each later pulse decided on the state, tick by tick, as the trial does
+        if i < on_until:
+            u[i] = level
+        elif pulses < 4 and -0.6 < om[i] < 0.0 and i > on_until + 500 and th[i] < p.angle_offset:
+            on_until, pulses, u[i] = i + 300, pulses + 1, level
+        a, b = simulate(p, th[i], om[i], u[i : i + 1], dt)
+        th[i + 1], om[i + 1] = a[1], b[1]
+    lsb = math.pi / 180.0 / 16.0
+    t = np.arange(n) * dt
+    ts = t[::every]
+    th_s = quantised(th[:-1:every] + rng.normal(0.0, 0.005, ts.size), lsb)
+    om_s = quantised(om[:-1:every] + rng.normal(0.0, 0.05, ts.size), lsb)
+    return Recording(f"imu{seed}", dt, np.interp(t, ts, th_s), np.interp(t, ts, om_s), u)
+
+
+def test_a_noisy_start_state_does_not_bend_the_friction_pair() -> None:
+    # box2 of bench/bench_identify_twin.py: a measured window start off by the IMU's rate noise
+    # (0.05 rad/s) biased c low and tau_c high (mean of 4 seeds -5 %, +15 %; G +7 % on one)
+    p = PlantParameters(inertia=0.08622, gravity_moment=1.8823, viscous=0.0329, coulomb=0.025,
+                        angle_offset=-0.0244)
+    got = [fit_plant([_pumped_through_a_100_hz_imu(p, s)], FitOptions()).parameters for s in range(4)]
+    assert np.mean([g.viscous for g in got]) == pytest.approx(p.viscous, rel=0.03)
+    assert np.mean([g.coulomb for g in got]) == pytest.approx(p.coulomb, rel=0.08)
+    assert max(abs(g.gravity_moment / p.gravity_moment - 1.0) for g in got) < 0.02
