@@ -20,10 +20,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml  # pyyaml: in '.[test]' (upstream's generator needs it); never skipped
 
 from legswing.host.target import odrive_build
-
-yaml = pytest.importorskip("yaml")  # pyyaml: in '.[test]' (upstream's generator needs it)
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG_MD = ROOT / "docs" / "rig.md"
@@ -85,7 +84,7 @@ class Tree:
         """The definition at odrv0.<path>; KeyError naming the first missing part."""
         node: Any = self.interfaces["ODrive3"]
         scope = "ODrive3"
-        done = []
+        done: list[str] = []
         for part in path.split("."):
             members = self._members(node, scope) if isinstance(node, dict) else {}
             if part not in members:
